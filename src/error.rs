@@ -1,0 +1,68 @@
+//! Errors about user input: every one names the file and the field it is about.
+
+use std::path::{Path, PathBuf};
+
+/// A problem with an input file or an output path.
+#[derive(Debug, thiserror::Error)]
+pub enum InputError {
+    /// A field has a missing, malformed or out-of-range value.
+    #[error("{file}: {field}: {message}")]
+    Field {
+        file: String,
+        field: String,
+        message: String,
+    },
+    /// The file is not valid YAML/TOML or does not have the expected structure.
+    #[error("{file}: {message}")]
+    Syntax { file: String, message: String },
+    /// The file cannot be read or written.
+    #[error("{path}: {source}")]
+    Io {
+        path: PathBuf,
+        source: std::io::Error,
+    },
+}
+
+impl InputError {
+    /// An error about `field` of `file`.
+    pub fn field(file: &str, field: impl Into<String>, message: impl Into<String>) -> Self {
+        InputError::Field {
+            file: file.to_string(),
+            field: field.into(),
+            message: message.into(),
+        }
+    }
+
+    /// An I/O error on `path`.
+    pub fn io(path: &Path, source: std::io::Error) -> Self {
+        InputError::Io {
+            path: path.to_path_buf(),
+            source,
+        }
+    }
+}
+
+/// Reads a whole text file, naming the path on failure.
+pub fn read_text(path: &Path) -> Result<String, InputError> {
+    std::fs::read_to_string(path).map_err(|e| InputError::io(path, e))
+}
+
+/// Writes `bytes` to `path` atomically (temp file in the same folder, then rename), so a reader
+/// never sees a half-written file and an interrupted write leaves the old file intact.
+pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), InputError> {
+    let dir = match path.parent() {
+        Some(parent) if !parent.as_os_str().is_empty() => parent.to_path_buf(),
+        _ => PathBuf::from("."),
+    };
+    std::fs::create_dir_all(&dir).map_err(|e| InputError::io(&dir, e))?;
+    let name = path
+        .file_name()
+        .map(|n| n.to_string_lossy().into_owned())
+        .unwrap_or_else(|| "output".to_string());
+    let tmp = dir.join(format!(".{name}.tmp{}", std::process::id()));
+    std::fs::write(&tmp, bytes).map_err(|e| InputError::io(&tmp, e))?;
+    std::fs::rename(&tmp, path).map_err(|e| {
+        let _ = std::fs::remove_file(&tmp);
+        InputError::io(path, e)
+    })
+}

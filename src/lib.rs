@@ -1,0 +1,13 @@
+//! dbtrain: kinodynamic motion planning with kMP-db-A* (discontinuity-bounded A* over motion
+//! primitives plus trajectory optimization), accelerated by primitives that conditioned diffusion
+//! models generate for each problem.
+//!
+//! Modules follow the pipeline of DESIGN.md: `robot` (models), `problem` (problem and solution
+//! files, collision world), `check` (the feasibility judge), `render` (pictures).
+
+pub mod check;
+pub mod commands;
+pub mod error;
+pub mod problem;
+pub mod render;
+pub mod robot;

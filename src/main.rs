@@ -1,0 +1,116 @@
+//! The `dbtrain` command line: parses arguments, dispatches to the library, reports errors.
+
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+use clap::{Parser, Subcommand};
+
+/// Kinodynamic motion planning with kMP-db-A*, accelerated by diffusion-generated motion primitives.
+#[derive(Parser)]
+#[command(name = "dbtrain", version, about, long_about = None)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+/// Arguments of a command that a later release builds; accepted so that it can say so.
+#[derive(clap::Args)]
+struct Pending {
+    #[arg(trailing_var_arg = true, allow_hyphen_values = true, hide = true)]
+    args: Vec<String>,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Plan a trajectory for one problem with kMP-db-A* (anytime). [not built yet]
+    Plan(Pending),
+    /// Check a solution against a problem: dynamics, goal, collisions, bounds. Exit 0 iff feasible,
+    /// 1 if infeasible, 2 on bad input.
+    Check {
+        /// Problem file (dynobench YAML).
+        #[arg(long)]
+        problem: PathBuf,
+        /// Solution file (YAML with `states` and `actions`).
+        #[arg(long)]
+        solution: PathBuf,
+        /// Print the report as one JSON object instead of text.
+        #[arg(long)]
+        json: bool,
+        /// Accept a δ-discontinuous trajectory (db-A* output) whose jumps, start error and goal
+        /// distance are at most this (robot distance).
+        #[arg(long, value_name = "D")]
+        max_jump: Option<f64>,
+    },
+    /// Generate a baseline motion primitive library. [not built yet]
+    Primitives(Pending),
+    /// Generate random problem instances. [not built yet]
+    Instances(Pending),
+    /// Solve random instances and cut the solutions into a Parquet training dataset. [not built yet]
+    Dataset(Pending),
+    /// Train the per-length conditioned diffusion models. [not built yet]
+    Train(Pending),
+    /// Successive-halving search over training hyperparameters. [not built yet]
+    Tune(Pending),
+    /// Baseline vs model benchmark: paper-style tables and plots. [not built yet]
+    Bench(Pending),
+    /// Draw a problem and, optionally, a solution as SVG or PNG (by the extension of --out).
+    Render {
+        /// Problem file (dynobench YAML).
+        #[arg(long)]
+        problem: PathBuf,
+        /// Solution file to draw over the problem.
+        #[arg(long)]
+        solution: Option<PathBuf>,
+        /// Output image: `.svg` or `.png`.
+        #[arg(long)]
+        out: PathBuf,
+        /// Image width in pixels.
+        #[arg(long, default_value_t = 800)]
+        width: u32,
+    },
+}
+
+fn pending(name: &str, issue: u32) -> anyhow::Result<ExitCode> {
+    eprintln!("dbtrain {name}: not implemented yet (tracked in issue #{issue}); nothing was done");
+    Ok(ExitCode::from(2))
+}
+
+fn run(cli: Cli) -> anyhow::Result<ExitCode> {
+    match cli.command {
+        Command::Check {
+            problem,
+            solution,
+            json,
+            max_jump,
+        } => {
+            let feasible = dbtrain::commands::check(&problem, &solution, json, max_jump)?;
+            Ok(if feasible { ExitCode::SUCCESS } else { ExitCode::from(1) })
+        }
+        Command::Render {
+            problem,
+            solution,
+            out,
+            width,
+        } => {
+            dbtrain::commands::render_problem(&problem, solution.as_deref(), &out, width)?;
+            Ok(ExitCode::SUCCESS)
+        }
+        Command::Plan(_) => pending("plan", 4),
+        Command::Primitives(_) => pending("primitives", 3),
+        Command::Instances(_) => pending("instances", 5),
+        Command::Dataset(_) => pending("dataset", 5),
+        Command::Train(_) => pending("train", 6),
+        Command::Tune(_) => pending("tune", 7),
+        Command::Bench(_) => pending("bench", 4),
+    }
+}
+
+fn main() -> ExitCode {
+    match run(Cli::parse()) {
+        Ok(code) => code,
+        Err(e) => {
+            eprintln!("error: {e:#}");
+            ExitCode::from(2)
+        }
+    }
+}

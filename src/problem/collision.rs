@@ -1,0 +1,291 @@
+//! The collision world: box obstacles in a uniform grid, queried with parry2d for a boolean
+//! overlap test and for the signed distance (with the closest-point normal) of a robot's footprint.
+//!
+//! The grid keeps the cost of a query proportional to the obstacles near the robot rather than to
+//! all obstacles; parry types stay inside this file.
+
+use parry2d_f64::math::{Pose, Vector};
+use parry2d_f64::query;
+use parry2d_f64::shape::Cuboid;
+
+use super::Obstacle;
+use crate::robot::{BoxPart, Robot, MAX_NX, MAX_PARTS};
+
+/// The signed distance between a robot footprint and the nearest obstacle.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SignedDistance {
+    /// Euclidean gap (m) when separated, minus the penetration depth when overlapping;
+    /// +∞ when there are no obstacles.
+    pub distance: f64,
+    /// Unit normal pointing from the robot towards the obstacle (world frame).
+    pub normal: [f64; 2],
+    /// Witness point on the robot's footprint (world frame, m).
+    pub point: [f64; 2],
+    /// Index of the robot part (0 = body, 1 = trailer) that attains the distance.
+    pub part: usize,
+    /// Index of the obstacle that attains the distance, if any.
+    pub obstacle: Option<usize>,
+}
+
+impl SignedDistance {
+    const NONE: SignedDistance = SignedDistance {
+        distance: f64::INFINITY,
+        normal: [0.0; 2],
+        point: [0.0; 2],
+        part: 0,
+        obstacle: None,
+    };
+}
+
+#[derive(Debug, Clone)]
+struct ObstacleShape {
+    pose: Pose,
+    cuboid: Cuboid,
+    /// [min x, min y, max x, max y] (m).
+    aabb: [f64; 4],
+}
+
+/// Obstacles indexed by a uniform grid (compressed rows: `cell_start[c]..cell_start[c+1]` in
+/// `cell_items`), so that a query visits only the cells its robot's bounding box touches.
+#[derive(Debug, Clone)]
+pub struct CollisionWorld {
+    obstacles: Vec<ObstacleShape>,
+    origin: [f64; 2],
+    cell: f64,
+    dims: [usize; 2],
+    cell_start: Vec<u32>,
+    cell_items: Vec<u32>,
+}
+
+/// Grid cells per side at most; cells are at least this many metres wide.
+const MAX_CELLS_PER_SIDE: f64 = 128.0;
+const MIN_CELL: f64 = 0.25;
+
+fn part_shape(part: &BoxPart) -> (Pose, Cuboid) {
+    let pose = Pose::new(Vector::new(part.center[0], part.center[1]), part.angle);
+    let cuboid = Cuboid::new(Vector::new(part.half_extents[0], part.half_extents[1]));
+    (pose, cuboid)
+}
+
+fn part_aabb(part: &BoxPart) -> [f64; 4] {
+    let (s, c) = part.angle.sin_cos();
+    let [hx, hy] = part.half_extents;
+    let ex = (c * hx).abs() + (s * hy).abs();
+    let ey = (s * hx).abs() + (c * hy).abs();
+    [
+        part.center[0] - ex,
+        part.center[1] - ey,
+        part.center[0] + ex,
+        part.center[1] + ey,
+    ]
+}
+
+impl CollisionWorld {
+    /// Indexes the obstacles.
+    pub fn new(obstacles: &[Obstacle]) -> CollisionWorld {
+        let shapes: Vec<ObstacleShape> = obstacles
+            .iter()
+            .map(|o| {
+                let half = [0.5 * o.size[0], 0.5 * o.size[1]];
+                ObstacleShape {
+                    pose: Pose::translation(o.center[0], o.center[1]),
+                    cuboid: Cuboid::new(Vector::new(half[0], half[1])),
+                    aabb: [
+                        o.center[0] - half[0],
+                        o.center[1] - half[1],
+                        o.center[0] + half[0],
+                        o.center[1] + half[1],
+                    ],
+                }
+            })
+            .collect();
+        let mut lo = [f64::INFINITY; 2];
+        let mut hi = [f64::NEG_INFINITY; 2];
+        for s in &shapes {
+            for k in 0..2 {
+                lo[k] = lo[k].min(s.aabb[k]);
+                hi[k] = hi[k].max(s.aabb[k + 2]);
+            }
+        }
+        if shapes.is_empty() {
+            lo = [0.0; 2];
+            hi = [1.0; 2];
+        }
+        let extent = (hi[0] - lo[0]).max(hi[1] - lo[1]);
+        let cell = (extent / MAX_CELLS_PER_SIDE).max(MIN_CELL);
+        let dims = [
+            ((hi[0] - lo[0]) / cell).ceil().max(1.0) as usize,
+            ((hi[1] - lo[1]) / cell).ceil().max(1.0) as usize,
+        ];
+        let mut world = CollisionWorld {
+            obstacles: Vec::new(),
+            origin: lo,
+            cell,
+            dims,
+            cell_start: Vec::new(),
+            cell_items: Vec::new(),
+        };
+        let mut buckets: Vec<Vec<u32>> = vec![Vec::new(); dims[0] * dims[1]];
+        for (i, s) in shapes.iter().enumerate() {
+            let ([x0, y0], [x1, y1]) = world.cell_range(&s.aabb);
+            for cy in y0..=y1 {
+                for cx in x0..=x1 {
+                    buckets[cy * dims[0] + cx].push(i as u32);
+                }
+            }
+        }
+        world.cell_start.push(0);
+        for bucket in &buckets {
+            world.cell_items.extend_from_slice(bucket);
+            world.cell_start.push(world.cell_items.len() as u32);
+        }
+        world.obstacles = shapes;
+        world
+    }
+
+    /// Number of obstacles.
+    pub fn len(&self) -> usize {
+        self.obstacles.len()
+    }
+
+    /// True when there are no obstacles.
+    pub fn is_empty(&self) -> bool {
+        self.obstacles.is_empty()
+    }
+
+    /// The inclusive cell index range covered by an AABB, clamped to the grid.
+    fn cell_range(&self, aabb: &[f64; 4]) -> ([usize; 2], [usize; 2]) {
+        let index = |v: f64, k: usize| -> usize {
+            let i = ((v - self.origin[k]) / self.cell).floor();
+            i.clamp(0.0, (self.dims[k] - 1) as f64) as usize
+        };
+        (
+            [index(aabb[0], 0), index(aabb[1], 1)],
+            [index(aabb[2], 0), index(aabb[3], 1)],
+        )
+    }
+
+    /// Calls `visit` with the index of every obstacle whose AABB overlaps `aabb` (possibly more
+    /// than once); stops early when `visit` returns false.
+    fn for_each_near(&self, aabb: &[f64; 4], mut visit: impl FnMut(usize) -> bool) {
+        if self.obstacles.is_empty() {
+            return;
+        }
+        let ([x0, y0], [x1, y1]) = self.cell_range(aabb);
+        for cy in y0..=y1 {
+            for cx in x0..=x1 {
+                let c = cy * self.dims[0] + cx;
+                let items = &self.cell_items[self.cell_start[c] as usize..self.cell_start[c + 1] as usize];
+                for &i in items {
+                    let o = &self.obstacles[i as usize].aabb;
+                    let overlaps = o[0] <= aabb[2] && aabb[0] <= o[2] && o[1] <= aabb[3] && aabb[1] <= o[3];
+                    if overlaps && !visit(i as usize) {
+                        return;
+                    }
+                }
+            }
+        }
+    }
+
+    /// True when no part of the footprint overlaps an obstacle (touching counts as overlap).
+    pub fn parts_free(&self, parts: &[BoxPart]) -> bool {
+        parts.iter().all(|part| {
+            let (pose, cuboid) = part_shape(part);
+            let mut free = true;
+            self.for_each_near(&part_aabb(part), |i| {
+                let o = &self.obstacles[i];
+                free = !query::intersection_test(&pose, &cuboid, &o.pose, &o.cuboid)
+                    .map_or(true, |hit| hit.intersecting);
+                free
+            });
+            free
+        })
+    }
+
+    /// True when the robot at state `x` overlaps no obstacle.
+    pub fn is_free(&self, robot: &dyn Robot, x: &[f64]) -> bool {
+        let mut parts = [BoxPart::default(); MAX_PARTS];
+        let n = robot.num_parts();
+        robot.collision_parts(x, &mut parts[..n]);
+        self.parts_free(&parts[..n])
+    }
+
+    /// Signed distance of one footprint box to the nearest obstacle: searches a growing window
+    /// around the box, which is exact because an obstacle at distance ≤ r has its AABB within r of
+    /// the box's AABB.
+    fn part_signed_distance(&self, part: &BoxPart, part_index: usize) -> SignedDistance {
+        let mut best = SignedDistance::NONE;
+        if self.obstacles.is_empty() {
+            return best;
+        }
+        let (pose, cuboid) = part_shape(part);
+        let aabb = part_aabb(part);
+        let span = (self.dims[0].max(self.dims[1]) as f64 + 2.0) * self.cell;
+        let mut reach = self.cell;
+        loop {
+            let window = [aabb[0] - reach, aabb[1] - reach, aabb[2] + reach, aabb[3] + reach];
+            self.for_each_near(&window, |i| {
+                let o = &self.obstacles[i];
+                if let Ok(Some(c)) = query::contact(&pose, &cuboid, &o.pose, &o.cuboid, reach)
+                    && c.dist < best.distance
+                {
+                    best = SignedDistance {
+                        distance: c.dist,
+                        normal: [c.normal1.x, c.normal1.y],
+                        point: [c.point1.x, c.point1.y],
+                        part: part_index,
+                        obstacle: Some(i),
+                    };
+                }
+                true
+            });
+            if best.distance <= reach || reach > span + aabb_size(&aabb) {
+                return best;
+            }
+            reach *= 2.0;
+        }
+    }
+
+    /// Signed distance (m) between the robot at state `x` and the nearest obstacle, with the
+    /// normal and witness point the trajectory optimizer linearizes around.
+    pub fn signed_distance(&self, robot: &dyn Robot, x: &[f64]) -> SignedDistance {
+        let mut parts = [BoxPart::default(); MAX_PARTS];
+        let n = robot.num_parts();
+        robot.collision_parts(x, &mut parts[..n]);
+        parts[..n]
+            .iter()
+            .enumerate()
+            .map(|(i, part)| self.part_signed_distance(part, i))
+            .fold(SignedDistance::NONE, |a, b| if b.distance < a.distance { b } else { a })
+    }
+
+    /// Gradient of the signed distance with respect to the state, written into `grad[..nx]`:
+    /// the witness point moves with the robot's position and rotates about it with the angle of
+    /// the part it lies on.
+    pub fn signed_distance_gradient(
+        &self,
+        robot: &dyn Robot,
+        x: &[f64],
+        sd: &SignedDistance,
+        grad: &mut [f64],
+    ) {
+        let nx = robot.nx();
+        grad[..nx].fill(0.0);
+        if sd.obstacle.is_none() {
+            return;
+        }
+        let mut parts = [BoxPart::default(); MAX_PARTS];
+        robot.collision_parts(x, &mut parts[..robot.num_parts()]);
+        let part = &parts[sd.part];
+        let [nx_, ny_] = sd.normal;
+        grad[0] = -nx_;
+        grad[1] = -ny_;
+        let arm = [sd.point[0] - x[0], sd.point[1] - x[1]];
+        grad[part.angle_index] = -(nx_ * -arm[1] + ny_ * arm[0]);
+        debug_assert!(nx <= MAX_NX);
+    }
+}
+
+fn aabb_size(aabb: &[f64; 4]) -> f64 {
+    (aabb[2] - aabb[0]).max(aabb[3] - aabb[1])
+}

@@ -1,0 +1,266 @@
+//! Problems (dynobench YAML): the environment, the robot with its start and goal, validation, and
+//! the collision world built from the obstacles.
+
+mod collision;
+mod solution;
+
+use std::path::Path;
+use std::sync::Arc;
+
+use serde::{Deserialize, Serialize};
+
+pub use collision::{CollisionWorld, SignedDistance};
+pub use solution::{AnytimeSolution, Solution};
+
+use crate::error::{read_text, InputError};
+use crate::robot::{robot_by_name, Robot};
+
+/// An axis-aligned box obstacle.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Obstacle {
+    /// Centre (m).
+    pub center: [f64; 2],
+    /// FULL side lengths (m), as dynobench stores them.
+    pub size: [f64; 2],
+}
+
+/// The map: position bounds and box obstacles. The bounds are not obstacles.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Environment {
+    /// Lower position bound (m).
+    pub min: [f64; 2],
+    /// Upper position bound (m).
+    pub max: [f64; 2],
+    /// Axis-aligned box obstacles.
+    pub obstacles: Vec<Obstacle>,
+}
+
+/// A single-robot motion planning problem.
+#[derive(Debug, Clone)]
+pub struct Problem {
+    /// Optional name from the file.
+    pub name: Option<String>,
+    /// The map.
+    pub environment: Environment,
+    /// The robot model named by `robots[0].type`.
+    pub robot: Arc<dyn Robot>,
+    /// Start state.
+    pub start: Vec<f64>,
+    /// Goal state.
+    pub goal: Vec<f64>,
+}
+
+#[derive(Debug, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawObstacle {
+    #[serde(rename = "type")]
+    kind: String,
+    center: Vec<f64>,
+    size: Vec<f64>,
+}
+
+#[derive(Debug, Serialize, Deserialize)]
+struct RawEnvironment {
+    min: Vec<f64>,
+    max: Vec<f64>,
+    #[serde(default)]
+    obstacles: Vec<RawObstacle>,
+}
+
+#[derive(Debug, Serialize, Deserialize)]
+struct RawRobot {
+    #[serde(rename = "type")]
+    kind: String,
+    start: Vec<f64>,
+    goal: Vec<f64>,
+}
+
+#[derive(Debug, Serialize, Deserialize)]
+struct RawProblem {
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    name: Option<String>,
+    environment: RawEnvironment,
+    robots: Vec<RawRobot>,
+}
+
+/// Checks that `values` has `len` finite numbers; the error names `field` of `file`.
+pub fn finite_vector(file: &str, field: &str, values: &[f64], len: usize) -> Result<(), InputError> {
+    if values.len() != len {
+        return Err(InputError::field(
+            file,
+            field,
+            format!("expected {len} values, got {}", values.len()),
+        ));
+    }
+    if let Some(i) = values.iter().position(|v| !v.is_finite()) {
+        return Err(InputError::field(
+            file,
+            format!("{field}[{i}]"),
+            format!("must be a finite number, got {}", values[i]),
+        ));
+    }
+    Ok(())
+}
+
+fn pair(file: &str, field: &str, values: &[f64]) -> Result<[f64; 2], InputError> {
+    finite_vector(file, field, values, 2)?;
+    Ok([values[0], values[1]])
+}
+
+impl Problem {
+    /// Reads and validates a problem file.
+    pub fn load(path: &Path) -> Result<Problem, InputError> {
+        Problem::from_yaml(&read_text(path)?, &path.display().to_string())
+    }
+
+    /// Parses and validates problem YAML; `file` names the source in errors.
+    pub fn from_yaml(text: &str, file: &str) -> Result<Problem, InputError> {
+        let raw: RawProblem = serde_yaml_ng::from_str(text).map_err(|e| InputError::Syntax {
+            file: file.to_string(),
+            message: e.to_string(),
+        })?;
+        let env = &raw.environment;
+        let min = pair(file, "environment.min", &env.min)?;
+        let max = pair(file, "environment.max", &env.max)?;
+        if max[0] <= min[0] || max[1] <= min[1] {
+            return Err(InputError::field(
+                file,
+                "environment.max",
+                format!("must exceed environment.min {min:?} in both axes, got {max:?}"),
+            ));
+        }
+        let mut obstacles = Vec::with_capacity(env.obstacles.len());
+        for (i, o) in env.obstacles.iter().enumerate() {
+            let field = format!("environment.obstacles[{i}]");
+            if o.kind != "box" {
+                return Err(InputError::field(
+                    file,
+                    format!("{field}.type"),
+                    format!("only 'box' obstacles are supported, got '{}'", o.kind),
+                ));
+            }
+            let center = pair(file, &format!("{field}.center"), &o.center)?;
+            let size = pair(file, &format!("{field}.size"), &o.size)?;
+            if size.iter().any(|&s| s <= 0.0) {
+                return Err(InputError::field(
+                    file,
+                    format!("{field}.size"),
+                    format!("side lengths must be positive, got {size:?}"),
+                ));
+            }
+            obstacles.push(Obstacle { center, size });
+        }
+        let robot = match raw.robots.as_slice() {
+            [robot] => robot,
+            [] => return Err(InputError::field(file, "robots", "no robot given")),
+            _ => {
+                return Err(InputError::field(
+                    file,
+                    "robots",
+                    format!(
+                        "only single-robot problems are supported, got {}",
+                        raw.robots.len()
+                    ),
+                ));
+            }
+        };
+        let model = robot_by_name(&robot.kind)
+            .map_err(|e| InputError::field(file, "robots[0].type", e.to_string()))?;
+        let problem = Problem {
+            name: raw.name.clone(),
+            environment: Environment {
+                min,
+                max,
+                obstacles,
+            },
+            robot: Arc::from(model),
+            start: robot.start.clone(),
+            goal: robot.goal.clone(),
+        };
+        let world = problem.world();
+        for (field, state) in [("robots[0].start", &problem.start), ("robots[0].goal", &problem.goal)] {
+            problem.validate_state(file, field, state, &world)?;
+        }
+        Ok(problem)
+    }
+
+    /// Checks that a start or goal state has the right length, is finite, in bounds and free.
+    fn validate_state(
+        &self,
+        file: &str,
+        field: &str,
+        state: &[f64],
+        world: &CollisionWorld,
+    ) -> Result<(), InputError> {
+        let robot = self.robot.as_ref();
+        finite_vector(file, field, state, robot.nx())
+            .map_err(|e| match e {
+                InputError::Field { file, field, message } => InputError::Field {
+                    file,
+                    field,
+                    message: format!("{message} ({}: {})", robot.name(), robot.state_names().join(", ")),
+                },
+                other => other,
+            })?;
+        let outside = self.state_violation(state);
+        if outside > 0.0 {
+            return Err(InputError::field(
+                file,
+                field,
+                format!("state {state:?} is outside the bounds by {outside:.3}"),
+            ));
+        }
+        let sd = world.signed_distance(robot, state);
+        if sd.distance < 0.0 {
+            return Err(InputError::field(
+                file,
+                field,
+                format!(
+                    "state {state:?} is in collision with obstacle {} (penetration {:.3} m)",
+                    sd.obstacle.unwrap_or(0),
+                    -sd.distance
+                ),
+            ));
+        }
+        Ok(())
+    }
+
+    /// The collision world of this problem's obstacles.
+    pub fn world(&self) -> CollisionWorld {
+        CollisionWorld::new(&self.environment.obstacles)
+    }
+
+    /// How far `x` is outside the map (position) or the robot's own state bounds (0 inside).
+    pub fn state_violation(&self, x: &[f64]) -> f64 {
+        let env = &self.environment;
+        let position = crate::robot::bound_violation(&x[..2], &env.min, &env.max);
+        position.max(self.robot.state_violation(x))
+    }
+
+    /// The problem as dynobench YAML.
+    pub fn to_yaml(&self) -> String {
+        let raw = RawProblem {
+            name: self.name.clone(),
+            environment: RawEnvironment {
+                min: self.environment.min.to_vec(),
+                max: self.environment.max.to_vec(),
+                obstacles: self
+                    .environment
+                    .obstacles
+                    .iter()
+                    .map(|o| RawObstacle {
+                        kind: "box".to_string(),
+                        center: o.center.to_vec(),
+                        size: o.size.to_vec(),
+                    })
+                    .collect(),
+            },
+            robots: vec![RawRobot {
+                kind: self.robot.name().to_string(),
+                start: self.start.clone(),
+                goal: self.goal.clone(),
+            }],
+        };
+        serde_yaml_ng::to_string(&raw).expect("plain numbers and strings always serialize")
+    }
+}
