@@ -14,7 +14,8 @@ fn main() {
         .filter(|name| name.ends_with(".yaml"))
         .collect();
     names.sort();
-    let mut code = String::from("/// (robot type name, model YAML) for every embedded model file.\n");
+    let mut code =
+        String::from("/// (robot type name, model YAML) for every embedded model file.\n");
     code.push_str("pub const EMBEDDED_MODELS: &[(&str, &str)] = &[\n");
     let root = std::env::var("CARGO_MANIFEST_DIR").expect("cargo sets CARGO_MANIFEST_DIR");
     for name in &names {
@@ -29,6 +30,5 @@ fn main() {
     }
     code.push_str("];\n");
     let out = std::env::var("OUT_DIR").expect("cargo sets OUT_DIR");
-    std::fs::write(Path::new(&out).join("embedded_models.rs"), code)
-        .expect("OUT_DIR is writable");
+    std::fs::write(Path::new(&out).join("embedded_models.rs"), code).expect("OUT_DIR is writable");
 }

@@ -53,37 +53,75 @@ pub enum Violation {
     /// x_K is too far from the goal.
     Goal { distance: f64, limit: f64 },
     /// A step does not follow the dynamics.
-    Dynamics { step: usize, residual: f64, limit: f64 },
+    Dynamics {
+        step: usize,
+        residual: f64,
+        limit: f64,
+    },
     /// A state overlaps an obstacle.
-    Collision { step: usize, distance: f64, limit: f64 },
+    Collision {
+        step: usize,
+        distance: f64,
+        limit: f64,
+    },
     /// A state is outside the map or the robot's state bounds (car: articulation).
-    StateBounds { step: usize, amount: f64, limit: f64 },
+    StateBounds {
+        step: usize,
+        amount: f64,
+        limit: f64,
+    },
     /// A control is outside its bounds.
-    ControlBounds { step: usize, amount: f64, limit: f64 },
+    ControlBounds {
+        step: usize,
+        amount: f64,
+        limit: f64,
+    },
 }
 
 impl std::fmt::Display for Violation {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         match *self {
             Violation::Start { error, limit } => {
-                write!(f, "start: x0 is {error:.3e} from the start (limit {limit:.1e})")
+                write!(
+                    f,
+                    "start: x0 is {error:.3e} from the start (limit {limit:.1e})"
+                )
             }
             Violation::Goal { distance, limit } => {
-                write!(f, "goal: last state is {distance:.3e} from the goal (limit {limit:.1e})")
+                write!(
+                    f,
+                    "goal: last state is {distance:.3e} from the goal (limit {limit:.1e})"
+                )
             }
-            Violation::Dynamics { step, residual, limit } => write!(
+            Violation::Dynamics {
+                step,
+                residual,
+                limit,
+            } => write!(
                 f,
                 "dynamics: residual {residual:.3e} at step {step} (limit {limit:.1e})"
             ),
-            Violation::Collision { step, distance, limit } => write!(
+            Violation::Collision {
+                step,
+                distance,
+                limit,
+            } => write!(
                 f,
                 "collision: signed distance {distance:.3e} m at state {step} (limit -{limit:.1e})"
             ),
-            Violation::StateBounds { step, amount, limit } => write!(
+            Violation::StateBounds {
+                step,
+                amount,
+                limit,
+            } => write!(
                 f,
                 "state bounds: state {step} is {amount:.3e} outside (limit {limit:.1e})"
             ),
-            Violation::ControlBounds { step, amount, limit } => write!(
+            Violation::ControlBounds {
+                step,
+                amount,
+                limit,
+            } => write!(
                 f,
                 "control bounds: action {step} is {amount:.3e} outside (limit {limit:.1e})"
             ),
@@ -173,11 +211,17 @@ pub fn check_trajectory(
     let mut violations = Vec::new();
     let start_limit = tol.start.max(jump);
     if start_error > start_limit {
-        violations.push(Violation::Start { error: start_error, limit: start_limit });
+        violations.push(Violation::Start {
+            error: start_error,
+            limit: start_limit,
+        });
     }
     let goal_limit = tol.goal.max(jump);
     if goal_distance > goal_limit {
-        violations.push(Violation::Goal { distance: goal_distance, limit: goal_limit });
+        violations.push(Violation::Goal {
+            distance: goal_distance,
+            limit: goal_limit,
+        });
     }
     let dynamics_limit = tol.dynamics.max(jump);
     if max_residual > dynamics_limit {
@@ -229,7 +273,11 @@ pub fn check_trajectory(
 impl CheckReport {
     /// The one-line verdict `dbtrain check` prints, followed by one line per violation.
     pub fn summary(&self) -> String {
-        let verdict = if self.feasible { "FEASIBLE" } else { "INFEASIBLE" };
+        let verdict = if self.feasible {
+            "FEASIBLE"
+        } else {
+            "INFEASIBLE"
+        };
         let mut text = format!(
             "{verdict}: cost {:.2} s ({} actions), start error {:.2e}, goal distance {:.2e}, \
              max dynamics residual {:.2e} ({} jumps), min signed distance {:.3} m, \

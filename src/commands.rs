@@ -4,12 +4,17 @@ use std::path::Path;
 
 use anyhow::Context;
 
-use crate::check::{check_trajectory, CheckOptions};
+use crate::check::{CheckOptions, check_trajectory};
 use crate::problem::{Problem, Solution};
-use crate::render::{render, Overlay};
+use crate::render::{Overlay, render};
 
 /// `dbtrain check`: prints the verdict (text or JSON) and returns whether the solution is feasible.
-pub fn check(problem: &Path, solution: &Path, json: bool, max_jump: Option<f64>) -> anyhow::Result<bool> {
+pub fn check(
+    problem: &Path,
+    solution: &Path,
+    json: bool,
+    max_jump: Option<f64>,
+) -> anyhow::Result<bool> {
     if let Some(jump) = max_jump
         && !(jump.is_finite() && jump >= 0.0)
     {
@@ -21,9 +26,18 @@ pub fn check(problem: &Path, solution: &Path, json: bool, max_jump: Option<f64>)
         max_jump,
         ..CheckOptions::default()
     };
-    let report = check_trajectory(&problem, &problem.world(), &solution.states, &solution.actions, &options);
+    let report = check_trajectory(
+        &problem,
+        &problem.world(),
+        &solution.states,
+        &solution.actions,
+        &options,
+    );
     if json {
-        println!("{}", serde_json::to_string(&report).context("serializing the report")?);
+        println!(
+            "{}",
+            serde_json::to_string(&report).context("serializing the report")?
+        );
     } else {
         println!("{}", report.summary());
     }
@@ -31,7 +45,12 @@ pub fn check(problem: &Path, solution: &Path, json: bool, max_jump: Option<f64>)
 }
 
 /// `dbtrain render`: draws the problem and, if given, the solution's trajectory.
-pub fn render_problem(problem: &Path, solution: Option<&Path>, out: &Path, width: u32) -> anyhow::Result<()> {
+pub fn render_problem(
+    problem: &Path,
+    solution: Option<&Path>,
+    out: &Path,
+    width: u32,
+) -> anyhow::Result<()> {
     let problem = Problem::load(problem)?;
     let solution = solution
         .map(|path| Solution::load(path, problem.robot.as_ref()))

@@ -84,7 +84,11 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
             max_jump,
         } => {
             let feasible = dbtrain::commands::check(&problem, &solution, json, max_jump)?;
-            Ok(if feasible { ExitCode::SUCCESS } else { ExitCode::from(1) })
+            Ok(if feasible {
+                ExitCode::SUCCESS
+            } else {
+                ExitCode::from(1)
+            })
         }
         Command::Render {
             problem,

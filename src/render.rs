@@ -42,17 +42,26 @@ pub struct Overlay<'a> {
 
 /// Renders `problem` (and `overlay`, if given) to `out`; the format follows the extension
 /// (`.svg` or `.png`). `width` is the image width in pixels.
-pub fn render(problem: &Problem, overlay: Option<&Overlay>, out: &Path, width: u32) -> anyhow::Result<()> {
+pub fn render(
+    problem: &Problem,
+    overlay: Option<&Overlay>,
+    out: &Path,
+    width: u32,
+) -> anyhow::Result<()> {
     let env = &problem.environment;
     let aspect = (env.max[1] - env.min[1]) / (env.max[0] - env.min[0]);
-    let height = ((width as f64 - 60.0) * aspect + 90.0).round().clamp(100.0, 8000.0) as u32;
+    let height = ((width as f64 - 60.0) * aspect + 90.0)
+        .round()
+        .clamp(100.0, 8000.0) as u32;
     let extension = out
         .extension()
         .map(|e| e.to_string_lossy().to_lowercase())
         .unwrap_or_default();
     let tmp = out.with_file_name(format!(
         ".{}.tmp{}.{extension}",
-        out.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default(),
+        out.file_stem()
+            .map(|s| s.to_string_lossy().into_owned())
+            .unwrap_or_default(),
         std::process::id()
     ));
     if let Some(dir) = out.parent().filter(|d| !d.as_os_str().is_empty()) {
@@ -69,7 +78,10 @@ pub fn render(problem: &Problem, overlay: Option<&Overlay>, out: &Path, width: u
             draw(problem, overlay, &root, font_available())?;
             root.present()?;
         }
-        other => anyhow::bail!("{}: unsupported image format '{other}' (use .svg or .png)", out.display()),
+        other => anyhow::bail!(
+            "{}: unsupported image format '{other}' (use .svg or .png)",
+            out.display()
+        ),
     }
     std::fs::rename(&tmp, out)?;
     Ok(())
@@ -78,13 +90,22 @@ pub fn render(problem: &Problem, overlay: Option<&Overlay>, out: &Path, width: u
 fn corners(part: &BoxPart) -> Vec<(f64, f64)> {
     let (s, c) = part.angle.sin_cos();
     let [hx, hy] = part.half_extents;
-    [(-1.0, -1.0), (1.0, -1.0), (1.0, 1.0), (-1.0, 1.0), (-1.0, -1.0)]
-        .iter()
-        .map(|(a, b)| {
-            let (lx, ly) = (a * hx, b * hy);
-            (part.center[0] + c * lx - s * ly, part.center[1] + s * lx + c * ly)
-        })
-        .collect()
+    [
+        (-1.0, -1.0),
+        (1.0, -1.0),
+        (1.0, 1.0),
+        (-1.0, 1.0),
+        (-1.0, -1.0),
+    ]
+    .iter()
+    .map(|(a, b)| {
+        let (lx, ly) = (a * hx, b * hy);
+        (
+            part.center[0] + c * lx - s * ly,
+            part.center[1] + s * lx + c * ly,
+        )
+    })
+    .collect()
 }
 
 fn draw<DB: DrawingBackend>(
@@ -102,10 +123,18 @@ where
     let mut builder = ChartBuilder::on(root);
     builder.margin(15);
     if with_text {
-        let name = problem.name.clone().unwrap_or_else(|| "problem".to_string());
-        let label = overlay.map(|o| format!(" — {}", o.label)).unwrap_or_default();
+        let name = problem
+            .name
+            .clone()
+            .unwrap_or_else(|| "problem".to_string());
+        let label = overlay
+            .map(|o| format!(" — {}", o.label))
+            .unwrap_or_default();
         builder
-            .caption(format!("{name} ({}){label}", robot.name()), ("sans-serif", 18))
+            .caption(
+                format!("{name} ({}){label}", robot.name()),
+                ("sans-serif", 18),
+            )
             .x_label_area_size(30)
             .y_label_area_size(40);
     }
@@ -127,7 +156,10 @@ where
         let lo = (o.center[0] - 0.5 * o.size[0], o.center[1] - 0.5 * o.size[1]);
         let hi = (o.center[0] + 0.5 * o.size[0], o.center[1] + 0.5 * o.size[1]);
         chart
-            .draw_series(std::iter::once(Rectangle::new([lo, hi], RGBColor(90, 90, 90).filled())))
+            .draw_series(std::iter::once(Rectangle::new(
+                [lo, hi],
+                RGBColor(90, 90, 90).filled(),
+            )))
             .map_err(plot_error)?;
     }
     let bounds = [
@@ -138,7 +170,10 @@ where
         (env.min[0], env.min[1]),
     ];
     chart
-        .draw_series(std::iter::once(PathElement::new(bounds.to_vec(), BLACK.stroke_width(2))))
+        .draw_series(std::iter::once(PathElement::new(
+            bounds.to_vec(),
+            BLACK.stroke_width(2),
+        )))
         .map_err(plot_error)?;
 
     let body = RGBColor(30, 90, 200);
@@ -147,33 +182,39 @@ where
     let trailer = RGBColor(230, 120, 20);
     let mut parts = [BoxPart::default(); MAX_PARTS];
     let n = robot.num_parts();
-    let mut footprint = |x: &[f64], style: ShapeStyle, trailer: ShapeStyle| -> Vec<PathElement<(f64, f64)>> {
-        robot.collision_parts(x, &mut parts[..n]);
-        let mut elements: Vec<PathElement<(f64, f64)>> = parts[..n]
-            .iter()
-            .enumerate()
-            .map(|(i, p)| {
-                PathElement::new(corners(p), if i == 0 { style } else { trailer })
-            })
-            .collect();
-        if n > 1 {
-            let hitch = vec![(x[0], x[1]), (parts[1].center[0], parts[1].center[1])];
-            elements.push(PathElement::new(hitch, trailer));
-        }
-        let heading = (x[0] + 0.3 * x[2].cos(), x[1] + 0.3 * x[2].sin());
-        elements.push(PathElement::new(vec![(x[0], x[1]), heading], style));
-        elements
-    };
+    let mut footprint =
+        |x: &[f64], style: ShapeStyle, trailer: ShapeStyle| -> Vec<PathElement<(f64, f64)>> {
+            robot.collision_parts(x, &mut parts[..n]);
+            let mut elements: Vec<PathElement<(f64, f64)>> = parts[..n]
+                .iter()
+                .enumerate()
+                .map(|(i, p)| PathElement::new(corners(p), if i == 0 { style } else { trailer }))
+                .collect();
+            if n > 1 {
+                let hitch = vec![(x[0], x[1]), (parts[1].center[0], parts[1].center[1])];
+                elements.push(PathElement::new(hitch, trailer));
+            }
+            let heading = (x[0] + 0.3 * x[2].cos(), x[1] + 0.3 * x[2].sin());
+            elements.push(PathElement::new(vec![(x[0], x[1]), heading], style));
+            elements
+        };
 
     if let Some(overlay) = overlay {
         let path: Vec<(f64, f64)> = overlay.states.iter().map(|x| (x[0], x[1])).collect();
         chart
-            .draw_series(std::iter::once(PathElement::new(path, body.stroke_width(2))))
+            .draw_series(std::iter::once(PathElement::new(
+                path,
+                body.stroke_width(2),
+            )))
             .map_err(plot_error)?;
         let stride = (overlay.states.len() / 40).max(1);
         for x in overlay.states.iter().step_by(stride) {
             chart
-                .draw_series(footprint(x, body.mix(0.35).stroke_width(1), trailer.mix(0.35).stroke_width(1)))
+                .draw_series(footprint(
+                    x,
+                    body.mix(0.35).stroke_width(1),
+                    trailer.mix(0.35).stroke_width(1),
+                ))
                 .map_err(plot_error)?;
         }
     }
@@ -186,6 +227,8 @@ where
     Ok(())
 }
 
-fn plot_error<E: std::error::Error + Send + Sync + 'static>(e: DrawingAreaErrorKind<E>) -> anyhow::Error {
+fn plot_error<E: std::error::Error + Send + Sync + 'static>(
+    e: DrawingAreaErrorKind<E>,
+) -> anyhow::Error {
     anyhow::anyhow!("drawing failed: {e}")
 }

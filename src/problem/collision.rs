@@ -9,7 +9,7 @@ use parry2d_f64::query;
 use parry2d_f64::shape::Cuboid;
 
 use super::Obstacle;
-use crate::robot::{BoxPart, Robot, MAX_NX, MAX_PARTS};
+use crate::robot::{BoxPart, MAX_NX, MAX_PARTS, Robot};
 
 /// The signed distance between a robot footprint and the nearest obstacle.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -175,10 +175,12 @@ impl CollisionWorld {
         for cy in y0..=y1 {
             for cx in x0..=x1 {
                 let c = cy * self.dims[0] + cx;
-                let items = &self.cell_items[self.cell_start[c] as usize..self.cell_start[c + 1] as usize];
+                let items =
+                    &self.cell_items[self.cell_start[c] as usize..self.cell_start[c + 1] as usize];
                 for &i in items {
                     let o = &self.obstacles[i as usize].aabb;
-                    let overlaps = o[0] <= aabb[2] && aabb[0] <= o[2] && o[1] <= aabb[3] && aabb[1] <= o[3];
+                    let overlaps =
+                        o[0] <= aabb[2] && aabb[0] <= o[2] && o[1] <= aabb[3] && aabb[1] <= o[3];
                     if overlaps && !visit(i as usize) {
                         return;
                     }
@@ -220,13 +222,32 @@ impl CollisionWorld {
         }
         let (pose, cuboid) = part_shape(part);
         let aabb = part_aabb(part);
-        let span = (self.dims[0].max(self.dims[1]) as f64 + 2.0) * self.cell;
+        // The reach at which the window holds the whole grid, so that every obstacle is seen.
+        let grid_hi = [
+            self.origin[0] + self.dims[0] as f64 * self.cell,
+            self.origin[1] + self.dims[1] as f64 * self.cell,
+        ];
+        let cover = [
+            aabb[0] - self.origin[0],
+            aabb[1] - self.origin[1],
+            grid_hi[0] - aabb[2],
+            grid_hi[1] - aabb[3],
+        ]
+        .into_iter()
+        .fold(0.0, f64::max);
         let mut reach = self.cell;
         loop {
-            let window = [aabb[0] - reach, aabb[1] - reach, aabb[2] + reach, aabb[3] + reach];
+            let last = reach >= cover;
+            let prediction = if last { f64::MAX } else { reach };
+            let window = [
+                aabb[0] - reach,
+                aabb[1] - reach,
+                aabb[2] + reach,
+                aabb[3] + reach,
+            ];
             self.for_each_near(&window, |i| {
                 let o = &self.obstacles[i];
-                if let Ok(Some(c)) = query::contact(&pose, &cuboid, &o.pose, &o.cuboid, reach)
+                if let Ok(Some(c)) = query::contact(&pose, &cuboid, &o.pose, &o.cuboid, prediction)
                     && c.dist < best.distance
                 {
                     best = SignedDistance {
@@ -239,7 +260,7 @@ impl CollisionWorld {
                 }
                 true
             });
-            if best.distance <= reach || reach > span + aabb_size(&aabb) {
+            if best.distance <= reach || last {
                 return best;
             }
             reach *= 2.0;
@@ -256,7 +277,9 @@ impl CollisionWorld {
             .iter()
             .enumerate()
             .map(|(i, part)| self.part_signed_distance(part, i))
-            .fold(SignedDistance::NONE, |a, b| if b.distance < a.distance { b } else { a })
+            .fold(SignedDistance::NONE, |a, b| {
+                if b.distance < a.distance { b } else { a }
+            })
     }
 
     /// Gradient of the signed distance with respect to the state, written into `grad[..nx]`:
@@ -284,8 +307,4 @@ impl CollisionWorld {
         grad[part.angle_index] = -(nx_ * -arm[1] + ny_ * arm[0]);
         debug_assert!(nx <= MAX_NX);
     }
-}
-
-fn aabb_size(aabb: &[f64; 4]) -> f64 {
-    (aabb[2] - aabb[0]).max(aabb[3] - aabb[1])
 }

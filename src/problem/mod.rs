@@ -12,8 +12,8 @@ use serde::{Deserialize, Serialize};
 pub use collision::{CollisionWorld, SignedDistance};
 pub use solution::{AnytimeSolution, Solution};
 
-use crate::error::{read_text, InputError};
-use crate::robot::{robot_by_name, Robot};
+use crate::error::{InputError, read_text};
+use crate::robot::{Robot, robot_by_name};
 
 /// An axis-aligned box obstacle.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -51,7 +51,7 @@ pub struct Problem {
 }
 
 #[derive(Debug, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
+#[serde(rename = "obstacle", deny_unknown_fields)]
 struct RawObstacle {
     #[serde(rename = "type")]
     kind: String,
@@ -60,6 +60,7 @@ struct RawObstacle {
 }
 
 #[derive(Debug, Serialize, Deserialize)]
+#[serde(rename = "environment")]
 struct RawEnvironment {
     min: Vec<f64>,
     max: Vec<f64>,
@@ -68,6 +69,7 @@ struct RawEnvironment {
 }
 
 #[derive(Debug, Serialize, Deserialize)]
+#[serde(rename = "robot")]
 struct RawRobot {
     #[serde(rename = "type")]
     kind: String,
@@ -76,6 +78,7 @@ struct RawRobot {
 }
 
 #[derive(Debug, Serialize, Deserialize)]
+#[serde(rename = "problem")]
 struct RawProblem {
     #[serde(default, skip_serializing_if = "Option::is_none")]
     name: Option<String>,
@@ -84,7 +87,12 @@ struct RawProblem {
 }
 
 /// Checks that `values` has `len` finite numbers; the error names `field` of `file`.
-pub fn finite_vector(file: &str, field: &str, values: &[f64], len: usize) -> Result<(), InputError> {
+pub fn finite_vector(
+    file: &str,
+    field: &str,
+    values: &[f64],
+    len: usize,
+) -> Result<(), InputError> {
     if values.len() != len {
         return Err(InputError::field(
             file,
@@ -178,7 +186,10 @@ impl Problem {
             goal: robot.goal.clone(),
         };
         let world = problem.world();
-        for (field, state) in [("robots[0].start", &problem.start), ("robots[0].goal", &problem.goal)] {
+        for (field, state) in [
+            ("robots[0].start", &problem.start),
+            ("robots[0].goal", &problem.goal),
+        ] {
             problem.validate_state(file, field, state, &world)?;
         }
         Ok(problem)
@@ -193,15 +204,22 @@ impl Problem {
         world: &CollisionWorld,
     ) -> Result<(), InputError> {
         let robot = self.robot.as_ref();
-        finite_vector(file, field, state, robot.nx())
-            .map_err(|e| match e {
-                InputError::Field { file, field, message } => InputError::Field {
-                    file,
-                    field,
-                    message: format!("{message} ({}: {})", robot.name(), robot.state_names().join(", ")),
-                },
-                other => other,
-            })?;
+        finite_vector(file, field, state, robot.nx()).map_err(|e| match e {
+            InputError::Field {
+                file,
+                field,
+                message,
+            } => InputError::Field {
+                file,
+                field,
+                message: format!(
+                    "{message} ({}: {})",
+                    robot.name(),
+                    robot.state_names().join(", ")
+                ),
+            },
+            other => other,
+        })?;
         let outside = self.state_violation(state);
         if outside > 0.0 {
             return Err(InputError::field(

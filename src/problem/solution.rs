@@ -6,7 +6,7 @@ use std::path::Path;
 use serde::{Deserialize, Deserializer};
 
 use super::finite_vector;
-use crate::error::{read_text, write_atomic, InputError};
+use crate::error::{InputError, read_text, write_atomic};
 use crate::robot::Robot;
 
 /// One entry of a planner's anytime list: a solution reported `time_s` after the loop started.
@@ -91,7 +91,13 @@ impl Solution {
         })?;
         validate_trajectory(file, "", &solution.states, &solution.actions, robot)?;
         for (i, s) in solution.solutions.iter().enumerate() {
-            validate_trajectory(file, &format!("solutions[{i}]."), &s.states, &s.actions, robot)?;
+            validate_trajectory(
+                file,
+                &format!("solutions[{i}]."),
+                &s.states,
+                &s.actions,
+                robot,
+            )?;
         }
         Ok(solution)
     }

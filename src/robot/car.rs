@@ -1,6 +1,6 @@
 //! Car pulling one trailer: state (x, y, θ0, θ1), control (v, φ).
 
-use super::{posed_box, wrap_angle, BoxPart, MetricTerm, ModelParams, Robot};
+use super::{BoxPart, MetricTerm, ModelParams, Robot, posed_box, wrap_angle};
 
 /// dynobench `car_with_trailers` with one trailer:
 /// `ẋ = v cosθ0, ẏ = v sinθ0, θ̇0 = (v/l) tanφ, θ̇1 = (v/d) sin(θ0 − θ1)`,

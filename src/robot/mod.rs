@@ -73,9 +73,17 @@ pub enum MetricTerm {
     /// Euclidean distance of the position (components 0 and 1), in m; `max_rate` in m/s.
     Position { weight: f64, max_rate: f64 },
     /// SO(2) distance of one angle component (rad); `max_rate` in rad/s.
-    Angle { index: usize, weight: f64, max_rate: f64 },
+    Angle {
+        index: usize,
+        weight: f64,
+        max_rate: f64,
+    },
     /// Absolute difference of one real component; `max_rate` in its unit per second.
-    Linear { index: usize, weight: f64, max_rate: f64 },
+    Linear {
+        index: usize,
+        weight: f64,
+        max_rate: f64,
+    },
 }
 
 impl MetricTerm {

@@ -1,6 +1,6 @@
 //! First-order unicycle: state (x, y, θ), control (v, ω).
 
-use super::{posed_box, BoxPart, MetricTerm, ModelParams, Robot};
+use super::{BoxPart, MetricTerm, ModelParams, Robot, posed_box};
 
 /// dynobench `unicycle1`: `ẋ = v cosθ, ẏ = v sinθ, θ̇ = ω`, one body box.
 #[derive(Debug, Clone)]

@@ -1,6 +1,6 @@
 //! Second-order unicycle: state (x, y, θ, v, ω), control (a, α).
 
-use super::{posed_box, BoxPart, MetricTerm, ModelParams, Robot};
+use super::{BoxPart, MetricTerm, ModelParams, Robot, posed_box};
 
 /// dynobench `unicycle2`: `ẋ = v cosθ, ẏ = v sinθ, θ̇ = ω, v̇ = a, ω̇ = α`, one body box.
 #[derive(Debug, Clone)]

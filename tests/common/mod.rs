@@ -1,0 +1,66 @@
+//! Helpers shared by the integration tests: paths, fixtures, running the binary.
+#![allow(dead_code)] // each test crate uses a different subset of these helpers
+
+use std::path::{Path, PathBuf};
+use std::process::Output;
+
+/// The nine canonical problems as (robot, instance).
+pub const CANONICAL: [(&str, &str); 9] = [
+    ("unicycle1_v0", "bugtrap_0"),
+    ("unicycle1_v0", "kink_0"),
+    ("unicycle1_v0", "parallelpark_0"),
+    ("unicycle2_v0", "bugtrap_0"),
+    ("unicycle2_v0", "kink_0"),
+    ("unicycle2_v0", "parallelpark_0"),
+    ("car1_v0", "bugtrap_0"),
+    ("car1_v0", "kink_0"),
+    ("car1_v0", "parallelpark_0"),
+];
+
+/// A path inside the repository.
+pub fn repo(path: &str) -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join(path)
+}
+
+/// The problem file of a canonical instance.
+pub fn problem_path(robot: &str, instance: &str) -> PathBuf {
+    repo(&format!("instances/{robot}/{instance}.yaml"))
+}
+
+/// The reference solution of a canonical instance.
+pub fn solution_path(robot: &str, instance: &str) -> PathBuf {
+    repo(&format!("instances/{robot}/{instance}.solution.yaml"))
+}
+
+/// A JSON fixture from `tests/fixtures/`.
+pub fn fixture(name: &str) -> serde_json::Value {
+    let text =
+        std::fs::read_to_string(repo(&format!("tests/fixtures/{name}"))).expect("fixture exists");
+    serde_json::from_str(&text).expect("fixture is JSON")
+}
+
+/// A JSON array of numbers as a vector.
+pub fn vector(value: &serde_json::Value) -> Vec<f64> {
+    value
+        .as_array()
+        .expect("array")
+        .iter()
+        .map(|v| v.as_f64().expect("number"))
+        .collect()
+}
+
+/// Runs the `dbtrain` binary with `args`.
+pub fn dbtrain(args: &[&str]) -> Output {
+    std::process::Command::new(env!("CARGO_BIN_EXE_dbtrain"))
+        .args(args)
+        .output()
+        .expect("the dbtrain binary runs")
+}
+
+/// A fresh scratch folder for one test.
+pub fn scratch(name: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("dbtrain-test-{}-{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).expect("temp dir is writable");
+    dir
+}
