@@ -63,3 +63,106 @@ pub fn render_problem(
     eprintln!("wrote {}", out.display());
     Ok(())
 }
+
+/// `dbtrain primitives --method rollout`: generates and writes a baseline library.
+pub fn primitives(robot: &str, count: usize, seed: u64, out: &Path) -> anyhow::Result<()> {
+    if count == 0 {
+        anyhow::bail!("--count: must be at least 1");
+    }
+    let model = crate::robot::robot_by_name(robot).map_err(|e| anyhow::anyhow!("--robot: {e}"))?;
+    let config = crate::primitive::RolloutConfig {
+        count,
+        seed,
+        ..Default::default()
+    };
+    let clock = std::time::Instant::now();
+    let library = crate::primitive::rollout_library(model.as_ref(), &config, true);
+    crate::primitive::save_library(&library, model.as_ref(), out)?;
+    eprintln!(
+        "wrote {} primitives for {robot} to {} in {:.2} s",
+        library.len(),
+        out.display(),
+        clock.elapsed().as_secs_f64()
+    );
+    Ok(())
+}
+
+/// Options of `dbtrain plan --search-only`.
+pub struct SearchOnly<'a> {
+    /// Problem file.
+    pub problem: &'a Path,
+    /// Primitive library file.
+    pub primitives: &'a Path,
+    /// Use only the first N primitives of the library.
+    pub num_primitives: Option<usize>,
+    /// Discontinuity bound δ.
+    pub delta: f64,
+    /// Wall-time limit (s).
+    pub time_limit_s: f64,
+    /// Seed of the primitive shuffle.
+    pub seed: u64,
+    /// Output solution file.
+    pub out: &'a Path,
+}
+
+/// `dbtrain plan --search-only`: one db-A* search; writes the δ-bounded trajectory, or reports
+/// "no solution" (returns false) when none was found within the limits.
+pub fn plan_search_only(args: &SearchOnly) -> anyhow::Result<bool> {
+    if !(args.delta.is_finite() && args.delta > 0.0) {
+        anyhow::bail!("--delta: must be a positive number, got {}", args.delta);
+    }
+    if !(args.time_limit_s.is_finite() && args.time_limit_s >= 0.0) {
+        anyhow::bail!(
+            "--time-limit: must be a number of seconds ≥ 0, got {}",
+            args.time_limit_s
+        );
+    }
+    let problem = Problem::load(args.problem)?;
+    let robot = problem.robot.as_ref();
+    let mut library = crate::primitive::load_library(args.primitives, robot)?;
+    if let Some(n) = args.num_primitives {
+        library = library.prefix(n);
+    }
+    let world = problem.world();
+    let index = crate::search::primitive_index(&problem, &library);
+    let params = crate::search::SearchParams {
+        delta: args.delta,
+        time_limit_s: args.time_limit_s,
+        ..Default::default()
+    };
+    let mut rng = crate::seed::rng_for(args.seed, 0);
+    let outcome = crate::search::search(&problem, &world, &library, &index, &params, &mut rng);
+    let s = &outcome.stats;
+    eprintln!(
+        "{} primitives, delta {}: {} expansions ({:.0}/s), {} nodes, {} collision checks, {} NN queries, {:.3} s",
+        library.len(),
+        args.delta,
+        s.expansions,
+        s.expansions_per_s(),
+        s.nodes,
+        s.collision_checks,
+        s.nn_queries,
+        s.time_s
+    );
+    let Some(found) = outcome.solution else {
+        eprintln!("no solution within the limits");
+        return Ok(false);
+    };
+    let solution = Solution {
+        cost: Some(found.actions.len() as f64 * robot.dt()),
+        feasible: Some(false),
+        states: found.states,
+        actions: found.actions,
+        delta: Some(args.delta),
+        time_s: Some(s.time_s),
+        solutions: Vec::new(),
+    };
+    solution.save(args.out)?;
+    eprintln!(
+        "wrote a delta-bounded trajectory of {} actions (cost {:.1} s) to {}",
+        solution.actions.len(),
+        solution.cost.unwrap_or(0.0),
+        args.out.display()
+    );
+    Ok(true)
+}

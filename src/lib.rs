@@ -8,6 +8,9 @@
 pub mod check;
 pub mod commands;
 pub mod error;
+pub mod primitive;
 pub mod problem;
 pub mod render;
 pub mod robot;
+pub mod search;
+pub mod seed;

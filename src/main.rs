@@ -22,8 +22,35 @@ struct Pending {
 
 #[derive(Subcommand)]
 enum Command {
-    /// Plan a trajectory for one problem with kMP-db-A* (anytime). [not built yet]
-    Plan(Pending),
+    /// Plan a trajectory for one problem. With --search-only: one db-A* search, writing the
+    /// δ-bounded trajectory (check it with `check --max-jump D`); exit 1 when none is found.
+    /// The full kMP-db-A* loop with trajectory optimization is not built yet.
+    Plan {
+        /// Problem file (dynobench YAML).
+        #[arg(long)]
+        problem: PathBuf,
+        /// Primitive library (.parquet, or dynoplan .msgpack/.bin).
+        #[arg(long)]
+        primitives: PathBuf,
+        /// Use only the first N primitives of the library (it is in coverage order).
+        #[arg(long, value_name = "N")]
+        num_primitives: Option<usize>,
+        /// Run db-A* only (no trajectory optimization).
+        #[arg(long)]
+        search_only: bool,
+        /// Discontinuity bound δ (robot distance).
+        #[arg(long, default_value_t = 0.5)]
+        delta: f64,
+        /// Wall-time limit (s).
+        #[arg(long, default_value_t = 10.0)]
+        time_limit: f64,
+        /// Seed of every random choice.
+        #[arg(long, default_value_t = 0)]
+        seed: u64,
+        /// Output solution file (YAML).
+        #[arg(long)]
+        out: PathBuf,
+    },
     /// Check a solution against a problem: dynamics, goal, collisions, bounds. Exit 0 iff feasible,
     /// 1 if infeasible, 2 on bad input.
     Check {
@@ -41,8 +68,25 @@ enum Command {
         #[arg(long, value_name = "D")]
         max_jump: Option<f64>,
     },
-    /// Generate a baseline motion primitive library. [not built yet]
-    Primitives(Pending),
+    /// Generate a baseline motion primitive library: random rollouts cut into 5–20 step pieces,
+    /// canonical, ordered by greedy max-min dispersion so that any prefix covers well.
+    Primitives {
+        /// Robot type, e.g. unicycle1_v0.
+        #[arg(long)]
+        robot: String,
+        /// Number of primitives.
+        #[arg(long, default_value_t = 1000)]
+        count: usize,
+        /// Output file: .parquet, or .msgpack for dynoplan's format.
+        #[arg(long)]
+        out: PathBuf,
+        /// Generation method (rollout; bvp comes with trajectory optimization).
+        #[arg(long, default_value = "rollout")]
+        method: String,
+        /// Seed of every random choice.
+        #[arg(long, default_value_t = 0)]
+        seed: u64,
+    },
     /// Generate random problem instances. [not built yet]
     Instances(Pending),
     /// Solve random instances and cut the solutions into a Parquet training dataset. [not built yet]
@@ -99,8 +143,47 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
             dbtrain::commands::render_problem(&problem, solution.as_deref(), &out, width)?;
             Ok(ExitCode::SUCCESS)
         }
-        Command::Plan(_) => pending("plan", 4),
-        Command::Primitives(_) => pending("primitives", 3),
+        Command::Plan {
+            problem,
+            primitives,
+            num_primitives,
+            search_only,
+            delta,
+            time_limit,
+            seed,
+            out,
+        } => {
+            if !search_only {
+                return pending("plan without --search-only (trajectory optimization)", 4);
+            }
+            let found = dbtrain::commands::plan_search_only(&dbtrain::commands::SearchOnly {
+                problem: &problem,
+                primitives: &primitives,
+                num_primitives,
+                delta,
+                time_limit_s: time_limit,
+                seed,
+                out: &out,
+            })?;
+            Ok(if found {
+                ExitCode::SUCCESS
+            } else {
+                ExitCode::from(1)
+            })
+        }
+        Command::Primitives {
+            robot,
+            count,
+            out,
+            method,
+            seed,
+        } => {
+            if method != "rollout" {
+                return pending(&format!("primitives --method {method}"), 4);
+            }
+            dbtrain::commands::primitives(&robot, count, seed, &out)?;
+            Ok(ExitCode::SUCCESS)
+        }
         Command::Instances(_) => pending("instances", 5),
         Command::Dataset(_) => pending("dataset", 5),
         Command::Train(_) => pending("train", 6),

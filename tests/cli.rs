@@ -31,15 +31,7 @@ fn help_lists_every_command() {
 
 #[test]
 fn commands_not_built_yet_say_so_and_fail() {
-    for command in [
-        "plan",
-        "primitives",
-        "instances",
-        "dataset",
-        "train",
-        "tune",
-        "bench",
-    ] {
+    for command in ["instances", "dataset", "train", "tune", "bench"] {
         let output = dbtrain(&[command, "--problem", "x.yaml"]);
         assert_eq!(output.status.code(), Some(2), "{command}");
         assert!(
@@ -48,6 +40,22 @@ fn commands_not_built_yet_say_so_and_fail() {
             stderr(&output)
         );
     }
+    // The full planner (trajectory optimization) is not built yet: only --search-only runs.
+    let (p, lib) = (
+        problem_path("unicycle1_v0", "kink_0"),
+        common::library_path("unicycle1_v0"),
+    );
+    let output = dbtrain(&[
+        "plan",
+        "--problem",
+        p.to_str().unwrap(),
+        "--primitives",
+        lib.to_str().unwrap(),
+        "--out",
+        "/tmp/x.yaml",
+    ]);
+    assert_eq!(output.status.code(), Some(2));
+    assert!(stderr(&output).contains("not implemented yet"));
 }
 
 #[test]

@@ -32,6 +32,11 @@ pub fn solution_path(robot: &str, instance: &str) -> PathBuf {
     repo(&format!("instances/{robot}/{instance}.solution.yaml"))
 }
 
+/// The committed small primitive library of a robot (tests/fixtures/primitives/).
+pub fn library_path(robot: &str) -> PathBuf {
+    repo(&format!("tests/fixtures/primitives/{robot}.parquet"))
+}
+
 /// A JSON fixture from `tests/fixtures/`.
 pub fn fixture(name: &str) -> serde_json::Value {
     let text =

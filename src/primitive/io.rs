@@ -1,0 +1,206 @@
+//! Primitive libraries on disk: Parquet (columns `robot`, `length`, `states`, `actions`, `cost`;
+//! states and actions as flattened row-major lists) and dynoplan's msgpack format
+//! `{"data": [{"states": [[...]], "actions": [[...]]}]}`, chosen by the file extension.
+
+use std::path::Path;
+
+use polars::prelude::*;
+use serde::{Deserialize, Serialize};
+
+use super::{Primitive, PrimitiveLibrary};
+use crate::error::{InputError, write_atomic};
+use crate::robot::Robot;
+
+#[derive(Serialize, Deserialize)]
+struct MsgpackPrimitive {
+    states: Vec<Vec<f64>>,
+    actions: Vec<Vec<f64>>,
+}
+
+#[derive(Serialize, Deserialize)]
+struct MsgpackLibrary {
+    data: Vec<MsgpackPrimitive>,
+}
+
+fn is_msgpack(path: &Path) -> bool {
+    matches!(
+        path.extension().and_then(|e| e.to_str()),
+        Some("msgpack" | "bin" | "mp")
+    )
+}
+
+/// Writes a library atomically; `.msgpack`/`.bin` give dynoplan's format, anything else Parquet.
+pub fn save_library(
+    library: &PrimitiveLibrary,
+    robot: &dyn Robot,
+    path: &Path,
+) -> Result<(), InputError> {
+    let bytes = if is_msgpack(path) {
+        let data = library
+            .primitives
+            .iter()
+            .map(|p| MsgpackPrimitive {
+                states: p
+                    .flat_states()
+                    .chunks(robot.nx())
+                    .map(<[f64]>::to_vec)
+                    .collect(),
+                actions: p
+                    .flat_actions()
+                    .chunks(robot.nu())
+                    .map(<[f64]>::to_vec)
+                    .collect(),
+            })
+            .collect();
+        rmp_serde::to_vec_named(&MsgpackLibrary { data }).map_err(|e| InputError::Syntax {
+            file: path.display().to_string(),
+            message: e.to_string(),
+        })?
+    } else {
+        parquet_bytes(library, robot).map_err(|e| InputError::Syntax {
+            file: path.display().to_string(),
+            message: e.to_string(),
+        })?
+    };
+    write_atomic(path, &bytes)
+}
+
+fn parquet_bytes(library: &PrimitiveLibrary, robot: &dyn Robot) -> PolarsResult<Vec<u8>> {
+    let n = library.len();
+    let prims = &library.primitives;
+    let list = |name: &str, f: &dyn Fn(&Primitive) -> &[f64]| -> Column {
+        let rows: Vec<Series> = prims.iter().map(|p| Series::new("".into(), f(p))).collect();
+        Series::new(name.into(), rows).into_column()
+    };
+    let mut frame = DataFrame::new(
+        n,
+        vec![
+            Column::new("robot".into(), vec![library.robot.as_str(); n]),
+            Column::new(
+                "length".into(),
+                prims.iter().map(|p| p.len() as u32).collect::<Vec<_>>(),
+            ),
+            list("states", &|p| p.flat_states()),
+            list("actions", &|p| p.flat_actions()),
+            Column::new(
+                "cost".into(),
+                prims.iter().map(|p| p.cost(robot.dt())).collect::<Vec<_>>(),
+            ),
+        ],
+    )?;
+    let mut bytes = Vec::new();
+    ParquetWriter::new(&mut bytes)
+        .with_compression(ParquetCompression::Zstd(None))
+        .finish(&mut frame)?;
+    Ok(bytes)
+}
+
+/// Reads a library and checks it against `robot`: the robot name (Parquet), the vector lengths,
+/// finite values, and that every primitive follows `step` (residual ≤ 1e-6) and starts canonical.
+pub fn load_library(path: &Path, robot: &dyn Robot) -> Result<PrimitiveLibrary, InputError> {
+    let file = path.display().to_string();
+    let bytes = std::fs::read(path).map_err(|e| InputError::io(path, e))?;
+    let syntax = |message: String| InputError::Syntax {
+        file: file.clone(),
+        message,
+    };
+    let rows: Vec<(Vec<f64>, Vec<f64>)> = if is_msgpack(path) {
+        let lib: MsgpackLibrary = rmp_serde::from_slice(&bytes)
+            .map_err(|e| syntax(format!("not a dynoplan msgpack library: {e}")))?;
+        lib.data
+            .into_iter()
+            .map(|p| (p.states.concat(), p.actions.concat()))
+            .collect()
+    } else {
+        let frame = ParquetReader::new(std::io::Cursor::new(bytes))
+            .finish()
+            .map_err(|e| syntax(format!("not a readable Parquet file: {e}")))?;
+        let column = |name: &str| {
+            frame
+                .column(name)
+                .map_err(|_| InputError::field(&file, name, "column missing"))
+        };
+        let robots = column("robot")?
+            .str()
+            .map_err(|e| InputError::field(&file, "robot", e.to_string()))?;
+        if let Some(other) = robots.iter().flatten().find(|r| *r != robot.name()) {
+            return Err(InputError::field(
+                &file,
+                "robot",
+                format!(
+                    "library is for '{other}', the problem's robot is '{}'",
+                    robot.name()
+                ),
+            ));
+        }
+        let lists = |name: &str| -> Result<Vec<Vec<f64>>, InputError> {
+            let values = column(name)?
+                .list()
+                .map_err(|e| InputError::field(&file, name, e.to_string()))?;
+            values
+                .amortized_iter()
+                .enumerate()
+                .map(|(i, row)| {
+                    let row = row
+                        .ok_or_else(|| InputError::field(&file, format!("{name}[{i}]"), "null"))?;
+                    let floats = row.as_ref().f64().map_err(|e| {
+                        InputError::field(&file, format!("{name}[{i}]"), e.to_string())
+                    })?;
+                    Ok(floats.into_no_null_iter().collect())
+                })
+                .collect()
+        };
+        lists("states")?
+            .into_iter()
+            .zip(lists("actions")?)
+            .collect()
+    };
+    let (nx, nu) = (robot.nx(), robot.nu());
+    let mut primitives = Vec::with_capacity(rows.len());
+    for (i, (states, actions)) in rows.into_iter().enumerate() {
+        let field = format!("primitive {i}");
+        let steps = actions.len() / nu;
+        if actions.is_empty() || actions.len() % nu != 0 || states.len() != (steps + 1) * nx {
+            return Err(InputError::field(
+                &file,
+                field,
+                format!(
+                    "{} state values and {} action values do not fit {} (nx = {nx}, nu = {nu})",
+                    states.len(),
+                    actions.len(),
+                    robot.name()
+                ),
+            ));
+        }
+        if states.iter().chain(&actions).any(|v| !v.is_finite()) {
+            return Err(InputError::field(
+                &file,
+                field,
+                "contains a non-finite value",
+            ));
+        }
+        let mut p = Primitive::new(nx, nu, states, actions);
+        if p.start()[0] != 0.0 || p.start()[1] != 0.0 {
+            let origin = [p.start()[0], p.start()[1]];
+            for s in p.states.chunks_mut(nx) {
+                robot.translate(s, [-origin[0], -origin[1]]);
+            }
+        }
+        let error = p.dynamics_error(robot);
+        if error > 1e-6 {
+            return Err(InputError::field(
+                &file,
+                field,
+                format!(
+                    "does not follow the dynamics of {} (residual {error:.2e})",
+                    robot.name()
+                ),
+            ));
+        }
+        primitives.push(p);
+    }
+    Ok(PrimitiveLibrary {
+        robot: robot.name().to_string(),
+        primitives,
+    })
+}

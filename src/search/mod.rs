@@ -1,0 +1,393 @@
+//! db-A*: discontinuity-bounded A* over motion primitives (DESIGN.md, "db-A* (search)").
+//!
+//! A primitive applies at node x when its canonical start is within α·δ of canon(x); it is
+//! translated to x's position, each of its states is checked against the bounds and the obstacles,
+//! and the jump costs `lower_bound_time`. Nodes within (1−α)·δ of an existing node are merged
+//! (re-parented when cheaper). The goal is reached within δ, at a node or inside a primitive.
+
+mod index;
+
+use std::cmp::Ordering;
+use std::collections::{BinaryHeap, HashMap};
+use std::time::Instant;
+
+pub use index::StateIndex;
+
+use rand::seq::SliceRandom;
+use serde::Serialize;
+
+use crate::primitive::PrimitiveLibrary;
+use crate::problem::{CollisionWorld, Problem};
+use crate::robot::MAX_NX;
+
+/// Parameters of one db-A* search.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SearchParams {
+    /// Discontinuity bound δ (robot distance).
+    pub delta: f64,
+    /// Share α of δ spent on applicability; (1−α)·δ is the duplicate radius.
+    pub alpha: f64,
+    /// Prune nodes whose f exceeds this (the best cost found so far, s).
+    pub c_max: f64,
+    /// Most new nodes one expansion may add (branching cap).
+    pub max_new_nodes: usize,
+    /// Stop after this many expansions.
+    pub max_expansions: usize,
+    /// Stop after this much wall time (s).
+    pub time_limit_s: f64,
+}
+
+impl Default for SearchParams {
+    fn default() -> Self {
+        SearchParams {
+            delta: 0.5,
+            alpha: 0.5,
+            c_max: f64::INFINITY,
+            max_new_nodes: 64,
+            max_expansions: 2_000_000,
+            time_limit_s: 10.0,
+        }
+    }
+}
+
+/// Counters of one search.
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize)]
+pub struct SearchStats {
+    /// Nodes taken from the open list and expanded.
+    pub expansions: usize,
+    /// Nodes created (the start included).
+    pub nodes: usize,
+    /// States checked against the obstacles.
+    pub collision_checks: usize,
+    /// Radius queries (primitive index and duplicate detection).
+    pub nn_queries: usize,
+    /// Wall time (s).
+    pub time_s: f64,
+}
+
+impl SearchStats {
+    /// Expansions per second.
+    pub fn expansions_per_s(&self) -> f64 {
+        self.expansions as f64 / self.time_s.max(1e-9)
+    }
+}
+
+/// A δ-bounded trajectory: primitives laid end to end, each translated to where the previous one
+/// ended, so that `step(x_k, u_k)` is x_{k+1} except at the joints, where they differ by a jump.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SearchSolution {
+    /// States x₀..x_K.
+    pub states: Vec<Vec<f64>>,
+    /// Controls u₀..u_{K−1}.
+    pub actions: Vec<Vec<f64>>,
+    /// g of the goal: actions·dt plus the jump prices (s).
+    pub cost: f64,
+}
+
+/// What a search returns: a solution if one was found within the limits, and counters.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SearchOutcome {
+    /// The trajectory, or None ("no solution" within the limits).
+    pub solution: Option<SearchSolution>,
+    /// Counters.
+    pub stats: SearchStats,
+}
+
+#[derive(Debug, Clone, Copy)]
+struct Node {
+    state: [f64; MAX_NX],
+    g: f64,
+    parent: u32,
+    /// Primitive that led here (u32::MAX at the start) and how many of its actions were used.
+    primitive: u32,
+    steps: u32,
+    closed: bool,
+    goal: bool,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct Open {
+    f: f64,
+    g: f64,
+    node: u32,
+}
+
+impl Eq for Open {}
+impl Ord for Open {
+    fn cmp(&self, other: &Self) -> Ordering {
+        // Min-heap on f, ties to the larger g (deeper nodes first).
+        other.f.total_cmp(&self.f).then(self.g.total_cmp(&other.g))
+    }
+}
+impl PartialOrd for Open {
+    fn partial_cmp(&self, other: &Self) -> Option<Ordering> {
+        Some(self.cmp(other))
+    }
+}
+
+/// A hasher for grid cells: two integer coordinates mixed by a multiply.
+#[derive(Default, Clone, Copy)]
+struct CellHasher(u64);
+
+impl std::hash::Hasher for CellHasher {
+    fn finish(&self) -> u64 {
+        self.0
+    }
+    fn write(&mut self, bytes: &[u8]) {
+        for &b in bytes {
+            self.0 = (self.0.rotate_left(5) ^ u64::from(b)).wrapping_mul(0x51_7c_c1_b7_27_22_0a_95);
+        }
+    }
+    fn write_i64(&mut self, v: i64) {
+        self.0 = (self.0.rotate_left(5) ^ v as u64).wrapping_mul(0x51_7c_c1_b7_27_22_0a_95);
+    }
+}
+
+type CellMap = HashMap<(i64, i64), Vec<u32>, std::hash::BuildHasherDefault<CellHasher>>;
+
+/// Index over the primitives' canonical starts, built once per library.
+pub fn primitive_index(problem: &Problem, library: &PrimitiveLibrary) -> StateIndex {
+    let nx = problem.robot.nx();
+    StateIndex::new(
+        problem.robot.as_ref(),
+        library.primitives.iter().map(|p| {
+            let mut s = [0.0; MAX_NX];
+            s[..nx].copy_from_slice(p.start());
+            s
+        }),
+    )
+}
+
+/// Runs db-A* on `problem` with `library` (indexed by `index`), shuffling applicable primitives
+/// with `rng`.
+pub fn search(
+    problem: &Problem,
+    world: &CollisionWorld,
+    library: &PrimitiveLibrary,
+    index: &StateIndex,
+    params: &SearchParams,
+    rng: &mut impl rand::Rng,
+) -> SearchOutcome {
+    let clock = Instant::now();
+    let robot = problem.robot.as_ref();
+    let (nx, dt) = (robot.nx(), robot.dt());
+    let delta = params.delta;
+    let merge_radius = (1.0 - params.alpha) * delta;
+    let apply_radius = params.alpha * delta;
+    let position_weight = robot
+        .metric()
+        .iter()
+        .find_map(|t| match t {
+            crate::robot::MetricTerm::Position { weight, .. } => Some(*weight),
+            _ => None,
+        })
+        .unwrap_or(1.0);
+    let cell = (merge_radius / position_weight).max(1e-3);
+    let cell_of = |s: &[f64]| ((s[0] / cell).floor() as i64, (s[1] / cell).floor() as i64);
+    let heuristic = |s: &[f64]| robot.lower_bound_time(s, &problem.goal);
+
+    let mut stats = SearchStats::default();
+    let mut nodes: Vec<Node> = Vec::new();
+    let mut cells = CellMap::default();
+    let mut open = BinaryHeap::new();
+    let mut start = [0.0; MAX_NX];
+    start[..nx].copy_from_slice(&problem.start);
+    nodes.push(Node {
+        state: start,
+        g: 0.0,
+        parent: u32::MAX,
+        primitive: u32::MAX,
+        steps: 0,
+        closed: false,
+        goal: false,
+    });
+    cells.entry(cell_of(&start)).or_default().push(0);
+    open.push(Open {
+        f: heuristic(&start[..nx]),
+        g: 0.0,
+        node: 0,
+    });
+
+    let mut candidates: Vec<u32> = Vec::with_capacity(library.len());
+    let mut canonical = [0.0; MAX_NX];
+    let mut moved = [0.0; MAX_NX];
+    let mut outcome_goal = None;
+
+    while let Some(Open { g, node: id, .. }) = open.pop() {
+        let node = nodes[id as usize];
+        if node.closed || g > node.g {
+            continue;
+        }
+        if node.goal || robot.distance(&node.state[..nx], &problem.goal) <= delta {
+            outcome_goal = Some(id);
+            break;
+        }
+        nodes[id as usize].closed = true;
+        stats.expansions += 1;
+        if stats.expansions >= params.max_expansions
+            || (stats.expansions % 64 == 0 && clock.elapsed().as_secs_f64() > params.time_limit_s)
+        {
+            break;
+        }
+        let x = &node.state[..nx];
+        canonical[..nx].copy_from_slice(x);
+        robot.canonicalize(&mut canonical[..nx]);
+        candidates.clear();
+        stats.nn_queries += 1;
+        index.for_each_within(&canonical[..nx], apply_radius, |i| candidates.push(i));
+        candidates.shuffle(rng);
+        let offset = [x[0], x[1]];
+        let mut added = 0;
+        for &m in &candidates {
+            if added >= params.max_new_nodes {
+                break;
+            }
+            let prim = &library.primitives[m as usize];
+            moved[..nx].copy_from_slice(prim.start());
+            robot.translate(&mut moved[..nx], offset);
+            let g_base = node.g + robot.lower_bound_time(x, &moved[..nx]);
+            // The goal inside the primitive (distances only) decides where it ends.
+            let mut reached = prim.len();
+            let mut goal_inside = false;
+            for k in 1..=prim.len() {
+                moved[..nx].copy_from_slice(prim.state(k));
+                robot.translate(&mut moved[..nx], offset);
+                if robot.distance(&moved[..nx], &problem.goal) <= delta {
+                    (reached, goal_inside) = (k, true);
+                    break;
+                }
+            }
+            let mut state = [0.0; MAX_NX];
+            state[..nx].copy_from_slice(prim.state(reached));
+            robot.translate(&mut state[..nx], offset);
+            let g_new = g_base + reached as f64 * dt;
+            let h_new = if goal_inside {
+                0.0
+            } else {
+                heuristic(&state[..nx])
+            };
+            if g_new + h_new > params.c_max {
+                continue;
+            }
+            // Duplicate detection within (1−α)·δ, before paying for collision checks.
+            stats.nn_queries += 1;
+            let (cx, cy) = cell_of(&state);
+            let mut duplicate = None;
+            'cells: for dx in -1..=1 {
+                for dy in -1..=1 {
+                    if let Some(list) = cells.get(&(cx + dx, cy + dy)) {
+                        for &other in list {
+                            let o = &nodes[other as usize];
+                            if o.goal == goal_inside
+                                && robot.distance(&o.state[..nx], &state[..nx]) <= merge_radius
+                            {
+                                duplicate = Some(other);
+                                break 'cells;
+                            }
+                        }
+                    }
+                }
+            }
+            if let Some(other) = duplicate
+                && (nodes[other as usize].g <= g_new || nodes[other as usize].closed)
+            {
+                continue;
+            }
+            // Bounds and collisions of every state the primitive visits, its translated start
+            // included (it differs from the node by the jump).
+            let free = (0..=reached).all(|k| {
+                moved[..nx].copy_from_slice(prim.state(k));
+                robot.translate(&mut moved[..nx], offset);
+                stats.collision_checks += 1;
+                problem.state_violation(&moved[..nx]) <= 0.0 && world.is_free(robot, &moved[..nx])
+            });
+            if !free {
+                continue;
+            }
+            let new = Node {
+                state,
+                g: g_new,
+                parent: id,
+                primitive: m,
+                steps: reached as u32,
+                closed: false,
+                goal: goal_inside,
+            };
+            let target = match duplicate {
+                Some(other) => {
+                    let o = &mut nodes[other as usize];
+                    *o = Node {
+                        state: o.state,
+                        ..new
+                    };
+                    other
+                }
+                None => {
+                    nodes.push(new);
+                    let nid = (nodes.len() - 1) as u32;
+                    cells.entry((cx, cy)).or_default().push(nid);
+                    nid
+                }
+            };
+            added += 1;
+            open.push(Open {
+                f: g_new + h_new,
+                g: g_new,
+                node: target,
+            });
+        }
+    }
+    stats.nodes = nodes.len();
+    stats.time_s = clock.elapsed().as_secs_f64();
+    let solution = outcome_goal.map(|goal| extract(problem, library, &nodes, goal));
+    SearchOutcome { solution, stats }
+}
+
+/// Walks back from the goal node and lays the primitives end to end.
+fn extract(
+    problem: &Problem,
+    library: &PrimitiveLibrary,
+    nodes: &[Node],
+    goal: u32,
+) -> SearchSolution {
+    let robot = problem.robot.as_ref();
+    let nx = robot.nx();
+    let mut chain = Vec::new();
+    let mut id = goal;
+    while nodes[id as usize].parent != u32::MAX {
+        chain.push(id);
+        id = nodes[id as usize].parent;
+    }
+    chain.reverse();
+    let mut states: Vec<Vec<f64>> = Vec::new();
+    let mut actions: Vec<Vec<f64>> = Vec::new();
+    if chain.is_empty() {
+        states.push(problem.start.clone());
+    }
+    for (i, &nid) in chain.iter().enumerate() {
+        let node = &nodes[nid as usize];
+        let parent = &nodes[node.parent as usize];
+        let prim = &library.primitives[node.primitive as usize];
+        let offset = [parent.state[0], parent.state[1]];
+        let last = i + 1 == chain.len();
+        let upto = if last {
+            node.steps as usize
+        } else {
+            node.steps as usize - 1
+        };
+        for k in 0..=upto {
+            let mut s = prim.state(k).to_vec();
+            robot.translate(&mut s, offset);
+            states.push(s);
+        }
+        for k in 0..node.steps as usize {
+            actions.push(prim.action(k).to_vec());
+        }
+    }
+    let _ = nx;
+    SearchSolution {
+        states,
+        actions,
+        cost: nodes[goal as usize].g,
+    }
+}
