@@ -3,7 +3,8 @@
 //! A trial that finds nothing within the limit counts as failed (its time is the limit).
 //!
 //! Run with `cargo bench --bench search`. Libraries: 1000 rollout primitives per robot, seed 0
-//! (`dbtrain primitives --count 1000 --seed 0`); δ = 0.5 (unicycle2: 0.7); limit 10 s; one core.
+//! (`dbtrain primitives --count 1000 --seed 0`); δ = 0.5; limit 10 s; one core; plain A* (w = 1)
+//! and weighted A* (w = 2).
 
 use dbtrain::primitive::{RolloutConfig, rollout_library};
 use dbtrain::problem::Problem;
@@ -29,9 +30,9 @@ fn main() {
     let seeds = 10;
     let limit = 10.0;
     println!(
-        "| problem | δ | success | time to first solution (s), median [min, max] | expansions/s, median | cost (s), median [min, max] |"
+        "| problem | δ | w | success | time to first solution (s), median [min, max] | expansions/s, median | cost (s), median [min, max] |"
     );
-    println!("|---|---|---|---|---|---|");
+    println!("|---|---|---|---|---|---|---|");
     for (robot, instance) in common::CANONICAL {
         let problem = Problem::load(&common::problem_path(robot, instance)).expect("problem");
         let config = RolloutConfig {
@@ -42,42 +43,46 @@ fn main() {
         let library = rollout_library(problem.robot.as_ref(), &config, false);
         let index = primitive_index(&problem, &library);
         let world = problem.world();
-        let delta = if robot == "unicycle2_v0" { 0.7 } else { 0.5 };
-        let params = SearchParams {
-            delta,
-            time_limit_s: limit,
-            ..Default::default()
-        };
-        let (mut times, mut rates, mut costs, mut solved) = (Vec::new(), Vec::new(), Vec::new(), 0);
-        for seed in 0..seeds {
-            let outcome = search(
-                &problem,
-                &world,
-                &library,
-                &index,
-                &params,
-                &mut rng_for(seed, 0),
-            );
-            rates.push(outcome.stats.expansions_per_s());
-            match outcome.solution {
-                Some(s) => {
-                    solved += 1;
-                    times.push(outcome.stats.time_s);
-                    costs.push(s.actions.len() as f64 * problem.robot.dt());
+        let delta = 0.5;
+        for weight in [1.0, 2.0] {
+            let params = SearchParams {
+                delta,
+                heuristic_weight: weight,
+                time_limit_s: limit,
+                ..Default::default()
+            };
+            let (mut times, mut rates, mut costs, mut solved) =
+                (Vec::new(), Vec::new(), Vec::new(), 0);
+            for seed in 0..seeds {
+                let outcome = search(
+                    &problem,
+                    &world,
+                    &library,
+                    &index,
+                    &params,
+                    &mut rng_for(seed, 0),
+                );
+                rates.push(outcome.stats.expansions_per_s());
+                match outcome.solution {
+                    Some(s) => {
+                        solved += 1;
+                        times.push(outcome.stats.time_s);
+                        costs.push(s.actions.len() as f64 * problem.robot.dt());
+                    }
+                    None => times.push(limit),
                 }
-                None => times.push(limit),
             }
+            let (t, t_lo, t_hi) = median_spread(times);
+            let (r, _, _) = median_spread(rates);
+            let cost = if costs.is_empty() {
+                "—".to_string()
+            } else {
+                let (c, c_lo, c_hi) = median_spread(costs);
+                format!("{c:.1} [{c_lo:.1}, {c_hi:.1}]")
+            };
+            println!(
+                "| {robot}/{instance} | {delta} | {weight} | {solved}/{seeds} | {t:.3} [{t_lo:.3}, {t_hi:.3}] | {r:.0} | {cost} |"
+            );
         }
-        let (t, t_lo, t_hi) = median_spread(times);
-        let (r, _, _) = median_spread(rates);
-        let cost = if costs.is_empty() {
-            "—".to_string()
-        } else {
-            let (c, c_lo, c_hi) = median_spread(costs);
-            format!("{c:.1} [{c_lo:.1}, {c_hi:.1}]")
-        };
-        println!(
-            "| {robot}/{instance} | {delta} | {solved}/{seeds} | {t:.3} [{t_lo:.3}, {t_hi:.3}] | {r:.0} | {cost} |"
-        );
     }
 }

@@ -99,6 +99,10 @@ pub struct SearchOnly<'a> {
     pub delta: f64,
     /// Wall-time limit (s).
     pub time_limit_s: f64,
+    /// Most new nodes per expansion.
+    pub max_new_nodes: usize,
+    /// Weight of the heuristic (≥ 1).
+    pub heuristic_weight: f64,
     /// Seed of the primitive shuffle.
     pub seed: u64,
     /// Output solution file.
@@ -117,6 +121,12 @@ pub fn plan_search_only(args: &SearchOnly) -> anyhow::Result<bool> {
             args.time_limit_s
         );
     }
+    if !(args.heuristic_weight.is_finite() && args.heuristic_weight >= 1.0) {
+        anyhow::bail!(
+            "--weight: must be a number ≥ 1, got {}",
+            args.heuristic_weight
+        );
+    }
     let problem = Problem::load(args.problem)?;
     let robot = problem.robot.as_ref();
     let mut library = crate::primitive::load_library(args.primitives, robot)?;
@@ -128,6 +138,8 @@ pub fn plan_search_only(args: &SearchOnly) -> anyhow::Result<bool> {
     let params = crate::search::SearchParams {
         delta: args.delta,
         time_limit_s: args.time_limit_s,
+        max_new_nodes: args.max_new_nodes.max(1),
+        heuristic_weight: args.heuristic_weight,
         ..Default::default()
     };
     let mut rng = crate::seed::rng_for(args.seed, 0);

@@ -44,6 +44,12 @@ enum Command {
         /// Wall-time limit (s).
         #[arg(long, default_value_t = 10.0)]
         time_limit: f64,
+        /// Weight w of the heuristic (f = g + w·h); 1 = plain A*.
+        #[arg(long, value_name = "W", default_value_t = dbtrain::search::SearchParams::default().heuristic_weight)]
+        weight: f64,
+        /// Most new nodes one expansion may add (the branching cap).
+        #[arg(long, value_name = "N", default_value_t = dbtrain::search::SearchParams::default().max_new_nodes)]
+        branching: usize,
         /// Seed of every random choice.
         #[arg(long, default_value_t = 0)]
         seed: u64,
@@ -150,6 +156,8 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
             search_only,
             delta,
             time_limit,
+            branching,
+            weight,
             seed,
             out,
         } => {
@@ -162,6 +170,8 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
                 num_primitives,
                 delta,
                 time_limit_s: time_limit,
+                max_new_nodes: branching,
+                heuristic_weight: weight,
                 seed,
                 out: &out,
             })?;

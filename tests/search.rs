@@ -334,3 +334,69 @@ fn primitives_command_writes_a_library() {
     assert_eq!(output.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&output.stderr).contains("rocket"));
 }
+
+#[test]
+fn roadmap_heuristic_never_exceeds_the_time_left_along_reference_solutions() {
+    use dbtrain::problem::Solution;
+    use dbtrain::search::RoadmapHeuristic;
+    for (robot, instance) in CANONICAL {
+        let problem = Problem::load(&problem_path(robot, instance)).unwrap();
+        let solution = Solution::load(
+            &common::solution_path(robot, instance),
+            problem.robot.as_ref(),
+        )
+        .unwrap();
+        let env = &problem.environment;
+        let heuristic = RoadmapHeuristic::new(&problem, (env.max[0] - env.min[0]) / 200.0);
+        let dt = problem.robot.dt();
+        let k_last = solution.states.len() - 1;
+        // The reference ends within 0.03 of the goal: at most 0.03 / 0.5 s short of it.
+        let slack = 0.03 / 0.5 + 1e-9;
+        let mut informative = 0;
+        for (k, x) in solution.states.iter().enumerate() {
+            let left = (k_last - k) as f64 * dt;
+            let h = heuristic.time_to_goal(x);
+            assert!(
+                h <= left + slack,
+                "{robot}/{instance} state {k}: h {h} > time left {left}"
+            );
+            let euclidean = problem.robot.lower_bound_time(x, &problem.goal);
+            informative += usize::from(h > euclidean + 0.5);
+        }
+        if instance == "bugtrap_0" {
+            assert!(
+                informative > 20,
+                "{robot}/{instance}: the walls make the bound tighter ({informative} states)"
+            );
+        }
+    }
+}
+
+#[test]
+fn a_weighted_heuristic_finds_a_solution_with_fewer_expansions() {
+    let problem = Problem::load(&problem_path("unicycle1_v0", "bugtrap_0")).unwrap();
+    let library = load_library(&library_path("unicycle1_v0"), problem.robot.as_ref()).unwrap();
+    let index = primitive_index(&problem, &library);
+    let world = problem.world();
+    let run = |w: f64| {
+        let params = SearchParams {
+            delta: 0.5,
+            heuristic_weight: w,
+            time_limit_s: 60.0,
+            ..Default::default()
+        };
+        search(
+            &problem,
+            &world,
+            &library,
+            &index,
+            &params,
+            &mut rng_for(0, 0),
+        )
+    };
+    let (exact, weighted) = (run(1.0), run(2.0));
+    let (a, b) = (exact.solution.unwrap(), weighted.solution.unwrap());
+    assert!(weighted.stats.expansions < exact.stats.expansions);
+    // Weighted A* pays for its speed with at most w times the cost (up to the merges and the cap).
+    assert!(b.cost <= 2.0 * a.cost + 1e-9, "{} vs {}", a.cost, b.cost);
+}

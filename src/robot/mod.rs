@@ -36,7 +36,10 @@ pub fn wrap_angle(a: f64) -> f64 {
 
 /// Geodesic distance on SO(2) (rad): `min(|Δ|, 2π − |Δ|)`, for any two angles.
 pub fn so2_distance(a: f64, b: f64) -> f64 {
-    let d = (a - b).abs() % (2.0 * PI);
+    let mut d = (a - b).abs();
+    if d > 2.0 * PI {
+        d %= 2.0 * PI; // rare: only for angles outside [−π, π)
+    }
     if d > PI { 2.0 * PI - d } else { d }
 }
 
@@ -91,7 +94,8 @@ impl MetricTerm {
     fn parts(&self, a: &[f64], b: &[f64]) -> (f64, f64, f64) {
         match *self {
             MetricTerm::Position { weight, max_rate } => {
-                ((a[0] - b[0]).hypot(a[1] - b[1]), weight, max_rate)
+                let (dx, dy) = (a[0] - b[0], a[1] - b[1]);
+                ((dx * dx + dy * dy).sqrt(), weight, max_rate)
             }
             MetricTerm::Angle {
                 index,

@@ -5,12 +5,14 @@
 //! and the jump costs `lower_bound_time`. Nodes within (1−α)·δ of an existing node are merged
 //! (re-parented when cheaper). The goal is reached within δ, at a node or inside a primitive.
 
+mod heuristic;
 mod index;
 
 use std::cmp::Ordering;
 use std::collections::{BinaryHeap, HashMap};
 use std::time::Instant;
 
+pub use heuristic::RoadmapHeuristic;
 pub use index::StateIndex;
 
 use rand::seq::SliceRandom;
@@ -31,6 +33,9 @@ pub struct SearchParams {
     pub c_max: f64,
     /// Most new nodes one expansion may add (branching cap).
     pub max_new_nodes: usize,
+    /// Weight w of the heuristic in f = g + w·h: 1 is A* (optimal over the primitive graph);
+    /// larger values find a first solution sooner at a higher cost (weighted A*, cost ≤ w·optimal).
+    pub heuristic_weight: f64,
     /// Stop after this many expansions.
     pub max_expansions: usize,
     /// Stop after this much wall time (s).
@@ -44,6 +49,7 @@ impl Default for SearchParams {
             alpha: 0.5,
             c_max: f64::INFINITY,
             max_new_nodes: 64,
+            heuristic_weight: 1.0,
             max_expansions: 2_000_000,
             time_limit_s: 10.0,
         }
@@ -143,7 +149,60 @@ impl std::hash::Hasher for CellHasher {
     }
 }
 
-type CellMap = HashMap<(i64, i64), Vec<u32>, std::hash::BuildHasherDefault<CellHasher>>;
+/// Nodes bucketed by position in square cells as wide as the largest position difference that
+/// can still be a duplicate, so a duplicate query looks at 3×3 cells only.
+struct DuplicateGrid {
+    cell: f64,
+    cells: HashMap<(i64, i64), Vec<u32>, std::hash::BuildHasherDefault<CellHasher>>,
+}
+
+impl DuplicateGrid {
+    fn new(cell: f64) -> Self {
+        DuplicateGrid {
+            cell,
+            cells: HashMap::default(),
+        }
+    }
+
+    fn key(&self, s: &[f64]) -> (i64, i64) {
+        (
+            (s[0] / self.cell).floor() as i64,
+            (s[1] / self.cell).floor() as i64,
+        )
+    }
+
+    fn insert(&mut self, s: &[f64], id: u32) {
+        self.cells.entry(self.key(s)).or_default().push(id);
+    }
+
+    /// The first node of the same kind (goal or not) near `s` for which `close` holds; a cheap
+    /// position test comes first.
+    fn find(
+        &self,
+        nodes: &[Node],
+        s: &[f64],
+        goal: bool,
+        close: impl Fn(&[f64]) -> bool,
+    ) -> Option<u32> {
+        let (cx, cy) = self.key(s);
+        let reach2 = self.cell * self.cell;
+        for dx in -1..=1 {
+            for dy in -1..=1 {
+                let Some(list) = self.cells.get(&(cx + dx, cy + dy)) else {
+                    continue;
+                };
+                for &id in list {
+                    let o = &nodes[id as usize];
+                    let (ex, ey) = (o.state[0] - s[0], o.state[1] - s[1]);
+                    if o.goal == goal && ex * ex + ey * ey <= reach2 && close(&o.state[..s.len()]) {
+                        return Some(id);
+                    }
+                }
+            }
+        }
+        None
+    }
+}
 
 /// Index over the primitives' canonical starts, built once per library.
 pub fn primitive_index(problem: &Problem, library: &PrimitiveLibrary) -> StateIndex {
@@ -182,13 +241,26 @@ pub fn search(
             _ => None,
         })
         .unwrap_or(1.0);
-    let cell = (merge_radius / position_weight).max(1e-3);
-    let cell_of = |s: &[f64]| ((s[0] / cell).floor() as i64, (s[1] / cell).floor() as i64);
-    let heuristic = |s: &[f64]| robot.lower_bound_time(s, &problem.goal);
+    let mut grid = DuplicateGrid::new((merge_radius / position_weight).max(1e-3));
+    let env = &problem.environment;
+    let roadmap = RoadmapHeuristic::new(
+        problem,
+        (env.max[0] - env.min[0]).max(env.max[1] - env.min[1]) / 200.0,
+    );
+    let heuristic = |s: &[f64]| {
+        robot
+            .lower_bound_time(s, &problem.goal)
+            .max(roadmap.time_to_goal(s))
+    };
 
+    // Farthest any primitive moves from its start (m): bounds where the goal can be met.
+    let max_reach = library
+        .primitives
+        .iter()
+        .flat_map(|p| (0..=p.len()).map(move |k| p.state(k)[0].hypot(p.state(k)[1])))
+        .fold(0.0, f64::max);
     let mut stats = SearchStats::default();
     let mut nodes: Vec<Node> = Vec::new();
-    let mut cells = CellMap::default();
     let mut open = BinaryHeap::new();
     let mut start = [0.0; MAX_NX];
     start[..nx].copy_from_slice(&problem.start);
@@ -201,9 +273,9 @@ pub fn search(
         closed: false,
         goal: false,
     });
-    cells.entry(cell_of(&start)).or_default().push(0);
+    grid.insert(&start, 0);
     open.push(Open {
-        f: heuristic(&start[..nx]),
+        f: params.heuristic_weight * heuristic(&start[..nx]),
         g: 0.0,
         node: 0,
     });
@@ -237,6 +309,9 @@ pub fn search(
         index.for_each_within(&canonical[..nx], apply_radius, |i| candidates.push(i));
         candidates.shuffle(rng);
         let offset = [x[0], x[1]];
+        // No primitive state can be within δ of the goal when the position alone is too far.
+        let to_goal = (x[0] - problem.goal[0]).hypot(x[1] - problem.goal[1]);
+        let goal_in_reach = position_weight * (to_goal - max_reach) <= delta;
         let mut added = 0;
         for &m in &candidates {
             if added >= params.max_new_nodes {
@@ -249,7 +324,7 @@ pub fn search(
             // The goal inside the primitive (distances only) decides where it ends.
             let mut reached = prim.len();
             let mut goal_inside = false;
-            for k in 1..=prim.len() {
+            for k in (1..=prim.len()).filter(|_| goal_in_reach) {
                 moved[..nx].copy_from_slice(prim.state(k));
                 robot.translate(&mut moved[..nx], offset);
                 if robot.distance(&moved[..nx], &problem.goal) <= delta {
@@ -271,23 +346,9 @@ pub fn search(
             }
             // Duplicate detection within (1−α)·δ, before paying for collision checks.
             stats.nn_queries += 1;
-            let (cx, cy) = cell_of(&state);
-            let mut duplicate = None;
-            'cells: for dx in -1..=1 {
-                for dy in -1..=1 {
-                    if let Some(list) = cells.get(&(cx + dx, cy + dy)) {
-                        for &other in list {
-                            let o = &nodes[other as usize];
-                            if o.goal == goal_inside
-                                && robot.distance(&o.state[..nx], &state[..nx]) <= merge_radius
-                            {
-                                duplicate = Some(other);
-                                break 'cells;
-                            }
-                        }
-                    }
-                }
-            }
+            let duplicate = grid.find(&nodes, &state[..nx], goal_inside, |o| {
+                robot.distance(o, &state[..nx]) <= merge_radius
+            });
             if let Some(other) = duplicate
                 && (nodes[other as usize].g <= g_new || nodes[other as usize].closed)
             {
@@ -325,13 +386,13 @@ pub fn search(
                 None => {
                     nodes.push(new);
                     let nid = (nodes.len() - 1) as u32;
-                    cells.entry((cx, cy)).or_default().push(nid);
+                    grid.insert(&state, nid);
                     nid
                 }
             };
             added += 1;
             open.push(Open {
-                f: g_new + h_new,
+                f: g_new + params.heuristic_weight * h_new,
                 g: g_new,
                 node: target,
             });
