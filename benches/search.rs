@@ -4,7 +4,8 @@
 //!
 //! Run with `cargo bench --bench search`. Libraries: 1000 rollout primitives per robot, seed 0
 //! (`dbtrain primitives --count 1000 --seed 0`); δ = 0.5; limit 10 s; one core; plain A* (w = 1)
-//! and weighted A* (w = 2).
+//! with at most 10 applicable primitives tried per expansion (the default), A* trying all of them,
+//! and weighted A* (w = 2) trying all of them.
 
 use dbtrain::primitive::{RolloutConfig, rollout_library};
 use dbtrain::problem::Problem;
@@ -30,9 +31,9 @@ fn main() {
     let seeds = 10;
     let limit = 10.0;
     println!(
-        "| problem | δ | w | success | time to first solution (s), median [min, max] | expansions/s, median | cost (s), median [min, max] |"
+        "| problem | δ | w | candidates | success | time to first solution (s), median [min, max] | expansions/s, median | cost (s), median [min, max] |"
     );
-    println!("|---|---|---|---|---|---|---|");
+    println!("|---|---|---|---|---|---|---|---|");
     for (robot, instance) in common::CANONICAL {
         let problem = Problem::load(&common::problem_path(robot, instance)).expect("problem");
         let config = RolloutConfig {
@@ -44,10 +45,11 @@ fn main() {
         let index = primitive_index(&problem, &library);
         let world = problem.world();
         let delta = 0.5;
-        for weight in [1.0, 2.0] {
+        for (weight, max_candidates) in [(1.0, 10), (1.0, usize::MAX), (2.0, usize::MAX)] {
             let params = SearchParams {
                 delta,
                 heuristic_weight: weight,
+                max_candidates,
                 time_limit_s: limit,
                 ..Default::default()
             };

@@ -103,6 +103,8 @@ pub struct SearchOnly<'a> {
     pub max_new_nodes: usize,
     /// Weight of the heuristic (≥ 1).
     pub heuristic_weight: f64,
+    /// Most applicable primitives tried per expansion.
+    pub max_candidates: usize,
     /// Seed of the primitive shuffle.
     pub seed: u64,
     /// Output solution file.
@@ -140,6 +142,7 @@ pub fn plan_search_only(args: &SearchOnly) -> anyhow::Result<bool> {
         time_limit_s: args.time_limit_s,
         max_new_nodes: args.max_new_nodes.max(1),
         heuristic_weight: args.heuristic_weight,
+        max_candidates: args.max_candidates.max(1),
         ..Default::default()
     };
     let mut rng = crate::seed::rng_for(args.seed, 0);

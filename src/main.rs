@@ -44,6 +44,9 @@ enum Command {
         /// Wall-time limit (s).
         #[arg(long, default_value_t = 10.0)]
         time_limit: f64,
+        /// Most applicable primitives tried per expansion (a random subset).
+        #[arg(long, value_name = "N", default_value_t = dbtrain::search::SearchParams::default().max_candidates)]
+        max_candidates: usize,
         /// Weight w of the heuristic (f = g + w·h); 1 = plain A*.
         #[arg(long, value_name = "W", default_value_t = dbtrain::search::SearchParams::default().heuristic_weight)]
         weight: f64,
@@ -158,6 +161,7 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
             time_limit,
             branching,
             weight,
+            max_candidates,
             seed,
             out,
         } => {
@@ -172,6 +176,7 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
                 time_limit_s: time_limit,
                 max_new_nodes: branching,
                 heuristic_weight: weight,
+                max_candidates,
                 seed,
                 out: &out,
             })?;

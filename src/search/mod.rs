@@ -36,6 +36,11 @@ pub struct SearchParams {
     /// Weight w of the heuristic in f = g + w·h: 1 is A* (optimal over the primitive graph);
     /// larger values find a first solution sooner at a higher cost (weighted A*, cost ≤ w·optimal).
     pub heuristic_weight: f64,
+    /// Most applicable primitives tried per expansion (a random subset, after the shuffle), like
+    /// dynoplan's branching limit: it bounds the work per expansion, which otherwise grows with the
+    /// library (≈ 160 applicable primitives of 1000 at δ = 0.5); the first solution costs more,
+    /// and the planner's later iterations (c_max) improve it.
+    pub max_candidates: usize,
     /// Stop after this many expansions.
     pub max_expansions: usize,
     /// Stop after this much wall time (s).
@@ -50,6 +55,7 @@ impl Default for SearchParams {
             c_max: f64::INFINITY,
             max_new_nodes: 64,
             heuristic_weight: 1.0,
+            max_candidates: 10,
             max_expansions: 2_000_000,
             time_limit_s: 10.0,
         }
@@ -313,7 +319,7 @@ pub fn search(
         let to_goal = (x[0] - problem.goal[0]).hypot(x[1] - problem.goal[1]);
         let goal_in_reach = position_weight * (to_goal - max_reach) <= delta;
         let mut added = 0;
-        for &m in &candidates {
+        for &m in candidates.iter().take(params.max_candidates) {
             if added >= params.max_new_nodes {
                 break;
             }
