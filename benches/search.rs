@@ -82,8 +82,13 @@ fn main() {
                 let (c, c_lo, c_hi) = median_spread(costs);
                 format!("{c:.1} [{c_lo:.1}, {c_hi:.1}]")
             };
+            let tried = if max_candidates == usize::MAX {
+                "all".to_string()
+            } else {
+                max_candidates.to_string()
+            };
             println!(
-                "| {robot}/{instance} | {delta} | {weight} | {solved}/{seeds} | {t:.3} [{t_lo:.3}, {t_hi:.3}] | {r:.0} | {cost} |"
+                "| {robot}/{instance} | {delta} | {weight} | {tried} | {solved}/{seeds} | {t:.3} [{t_lo:.3}, {t_hi:.3}] | {r:.0} | {cost} |"
             );
         }
     }

@@ -9,8 +9,8 @@ use dbtrain::robot::MAX_NX;
 /// Signed distances match the exact planar value within 1e-9 everywhere — separated or
 /// penetrating — and dynobench's FCL value within 1e-6 where FCL is reliable.
 ///
-/// Penetration depth: parry's cuboid–cuboid contact is a separating-axis computation, so its
-/// depth is the exact minimum translation distance and matches `exact_sd` to 1e-9 as well. FCL
+/// Penetration depth: parry's support-map contact (GJK, then EPA inside) converges on a polygon's
+/// exact minimum translation distance, so it matches `exact_sd` to 1e-9 as well. FCL
 /// (single precision, stops at the first colliding pair, saturates at −1 m, sometimes hangs or
 /// misses shallow penetrations; see tests/fixtures/README.md) is compared only where the state
 /// is collision-free, where it agrees to < 1e-6 (its float32 precision).

@@ -196,8 +196,9 @@ impl CollisionWorld {
             let mut free = true;
             self.for_each_near(&part_aabb(part), |i| {
                 let o = &self.obstacles[i];
-                free = !query::intersection_test(&pose, &cuboid, &o.pose, &o.cuboid)
-                    .map_or(true, |hit| hit.intersecting);
+                let relative = pose.inv_mul(&o.pose);
+                free =
+                    !query::details::intersection_test_cuboid_cuboid(&relative, &cuboid, &o.cuboid);
                 free
             });
             free
@@ -247,9 +248,12 @@ impl CollisionWorld {
             ];
             self.for_each_near(&window, |i| {
                 let o = &self.obstacles[i];
-                if let Ok(Some(c)) = query::contact(&pose, &cuboid, &o.pose, &o.cuboid, prediction)
-                    && c.dist < best.distance
+                let relative = pose.inv_mul(&o.pose);
+                if let Some(mut c) = query::details::contact_support_map_support_map(
+                    &relative, &cuboid, &o.cuboid, prediction,
+                ) && c.dist < best.distance
                 {
+                    c.transform_by_mut(&pose, &o.pose);
                     best = SignedDistance {
                         distance: c.dist,
                         normal: [c.normal1.x, c.normal1.y],

@@ -313,13 +313,14 @@ pub fn search(
         candidates.clear();
         stats.nn_queries += 1;
         index.for_each_within(&canonical[..nx], apply_radius, |i| candidates.push(i));
-        candidates.shuffle(rng);
+        let tried = params.max_candidates.min(candidates.len());
+        let (chosen, _) = candidates.partial_shuffle(rng, tried);
         let offset = [x[0], x[1]];
         // No primitive state can be within δ of the goal when the position alone is too far.
         let to_goal = (x[0] - problem.goal[0]).hypot(x[1] - problem.goal[1]);
         let goal_in_reach = position_weight * (to_goal - max_reach) <= delta;
         let mut added = 0;
-        for &m in candidates.iter().take(params.max_candidates) {
+        for &m in chosen.iter() {
             if added >= params.max_new_nodes {
                 break;
             }
