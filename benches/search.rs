@@ -1,11 +1,13 @@
-//! db-A* benchmark on the nine canonical problems: per problem, the median over 10 seeds of the
-//! time to the first δ-bounded solution, expansions per second and cost, with the success rate.
-//! A trial that finds nothing within the limit counts as failed (its time is the limit).
+//! db-A* benchmark on the nine canonical problems: per problem and configuration, over 10 seeds,
+//! the success rate and the median [min, max] of the time to the first δ-bounded solution, of the
+//! expansions per second and of the cost. A trial that finds nothing within the limit counts as
+//! failed (its time is the limit) and stays in the medians.
 //!
-//! Run with `cargo bench --bench search`. Libraries: 1000 rollout primitives per robot, seed 0
-//! (`dbtrain primitives --count 1000 --seed 0`); δ = 0.5; limit 10 s; one core; plain A* (w = 1)
-//! with at most 10 applicable primitives tried per expansion (the default), A* trying all of them,
-//! and weighted A* (w = 2) trying all of them.
+//! Run with `cargo bench --bench search`. Libraries: rollout primitives, seed 0 (as
+//! `dbtrain primitives --count 1000 --seed 0`), used as a prefix of n primitives; δ = 0.5; plain A*
+//! (w = 1); 10 s limit; one core. Configurations: DESIGN.md's n₀ per robot (100 / 200 / 400) and
+//! 1000 primitives, each with the default cap of 10 primitives tried per expansion; and 1000
+//! primitives trying every applicable one.
 
 use dbtrain::primitive::{RolloutConfig, rollout_library};
 use dbtrain::problem::Problem;
@@ -15,7 +17,7 @@ use dbtrain::seed::rng_for;
 #[path = "../tests/common/mod.rs"]
 mod common;
 
-/// Median and (min, max) of a non-empty sample.
+/// Median, min and max of a non-empty sample.
 fn median_spread(mut v: Vec<f64>) -> (f64, f64, f64) {
     v.sort_by(f64::total_cmp);
     let n = v.len();
@@ -27,13 +29,21 @@ fn median_spread(mut v: Vec<f64>) -> (f64, f64, f64) {
     (median, v[0], v[n - 1])
 }
 
+/// DESIGN.md's initial library size n₀ per robot.
+fn design_n0(robot: &str) -> usize {
+    match robot {
+        "unicycle1_v0" => 100,
+        "unicycle2_v0" => 200,
+        _ => 400,
+    }
+}
+
 fn main() {
-    let seeds = 10;
-    let limit = 10.0;
+    let (seeds, limit, delta) = (10u64, 10.0, 0.5);
     println!(
-        "| problem | δ | w | candidates | success | time to first solution (s), median [min, max] | expansions/s, median | cost (s), median [min, max] |"
+        "| problem | primitives | tried per expansion | success | time to first solution (s) | expansions/s | cost (s) |"
     );
-    println!("|---|---|---|---|---|---|---|---|");
+    println!("|---|---|---|---|---|---|---|");
     for (robot, instance) in common::CANONICAL {
         let problem = Problem::load(&common::problem_path(robot, instance)).expect("problem");
         let config = RolloutConfig {
@@ -41,14 +51,13 @@ fn main() {
             seed: 0,
             ..Default::default()
         };
-        let library = rollout_library(problem.robot.as_ref(), &config, false);
-        let index = primitive_index(&problem, &library);
+        let full = rollout_library(problem.robot.as_ref(), &config, false);
         let world = problem.world();
-        let delta = 0.5;
-        for (weight, max_candidates) in [(1.0, 10), (1.0, usize::MAX), (2.0, usize::MAX)] {
+        for (count, max_candidates) in [(design_n0(robot), 10), (1000, 10), (1000, usize::MAX)] {
+            let library = full.prefix(count);
+            let index = primitive_index(&problem, &library);
             let params = SearchParams {
                 delta,
-                heuristic_weight: weight,
                 max_candidates,
                 time_limit_s: limit,
                 ..Default::default()
@@ -75,7 +84,7 @@ fn main() {
                 }
             }
             let (t, t_lo, t_hi) = median_spread(times);
-            let (r, _, _) = median_spread(rates);
+            let (r, r_lo, r_hi) = median_spread(rates);
             let cost = if costs.is_empty() {
                 "—".to_string()
             } else {
@@ -88,7 +97,7 @@ fn main() {
                 max_candidates.to_string()
             };
             println!(
-                "| {robot}/{instance} | {delta} | {weight} | {tried} | {solved}/{seeds} | {t:.3} [{t_lo:.3}, {t_hi:.3}] | {r:.0} | {cost} |"
+                "| {robot}/{instance} | {count} | {tried} | {solved}/{seeds} | {t:.3} [{t_lo:.3}, {t_hi:.3}] | {r:.0} [{r_lo:.0}, {r_hi:.0}] | {cost} |"
             );
         }
     }

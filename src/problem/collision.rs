@@ -43,6 +43,8 @@ struct ObstacleShape {
     cuboid: Cuboid,
     /// [min x, min y, max x, max y] (m).
     aabb: [f64; 4],
+    /// The lowest grid cell (x, y) the obstacle occupies.
+    first_cell: [usize; 2],
 }
 
 /// Obstacles indexed by a uniform grid (compressed rows: `cell_start[c]..cell_start[c+1]` in
@@ -55,6 +57,76 @@ pub struct CollisionWorld {
     dims: [usize; 2],
     cell_start: Vec<u32>,
     cell_items: Vec<u32>,
+    clearance: ClearanceField,
+}
+
+/// Lower bounds on the distance from a point to the nearest obstacle, on a fine grid: a footprint
+/// box whose circumscribed circle fits in the clearance is free without any exact test.
+#[derive(Debug, Clone)]
+struct ClearanceField {
+    origin: [f64; 2],
+    cell: f64,
+    dims: [usize; 2],
+    /// Distance (m) from each cell centre to the nearest obstacle, capped at `CLEARANCE_CAP`.
+    values: Vec<f32>,
+}
+
+/// Clearances beyond this (m) are not needed: footprints are smaller.
+const CLEARANCE_CAP: f64 = 1.0;
+
+impl ClearanceField {
+    fn new(obstacles: &[ObstacleShape], lo: [f64; 2], hi: [f64; 2]) -> ClearanceField {
+        let origin = [lo[0] - CLEARANCE_CAP, lo[1] - CLEARANCE_CAP];
+        let extent = (hi[0] - lo[0]).max(hi[1] - lo[1]) + 2.0 * CLEARANCE_CAP;
+        let cell = (extent / 1024.0).max(0.05);
+        let dims = [
+            ((hi[0] - lo[0] + 2.0 * CLEARANCE_CAP) / cell).ceil() as usize + 1,
+            ((hi[1] - lo[1] + 2.0 * CLEARANCE_CAP) / cell).ceil() as usize + 1,
+        ];
+        let mut values = vec![CLEARANCE_CAP as f32; dims[0] * dims[1]];
+        for o in obstacles {
+            let a = &o.aabb;
+            let index = |v: f64, k: usize| {
+                (((v - origin[k]) / cell).floor().max(0.0) as usize).min(dims[k] - 1)
+            };
+            let (x0, x1) = (
+                index(a[0] - CLEARANCE_CAP, 0),
+                index(a[2] + CLEARANCE_CAP, 0),
+            );
+            let (y0, y1) = (
+                index(a[1] - CLEARANCE_CAP, 1),
+                index(a[3] + CLEARANCE_CAP, 1),
+            );
+            for cy in y0..=y1 {
+                let py = origin[1] + (cy as f64 + 0.5) * cell;
+                let gy = (a[1] - py).max(py - a[3]).max(0.0);
+                for cx in x0..=x1 {
+                    let px = origin[0] + (cx as f64 + 0.5) * cell;
+                    let gx = (a[0] - px).max(px - a[2]).max(0.0);
+                    let v = &mut values[cy * dims[0] + cx];
+                    *v = v.min(gx.hypot(gy) as f32);
+                }
+            }
+        }
+        ClearanceField {
+            origin,
+            cell,
+            dims,
+            values,
+        }
+    }
+
+    /// A lower bound (m) on the distance from `p` to every obstacle.
+    fn lower_bound(&self, p: [f64; 2]) -> f64 {
+        let fx = (p[0] - self.origin[0]) / self.cell;
+        let fy = (p[1] - self.origin[1]) / self.cell;
+        if fx < 0.0 || fy < 0.0 || fx >= self.dims[0] as f64 || fy >= self.dims[1] as f64 {
+            return CLEARANCE_CAP; // outside the field every obstacle is at least this far
+        }
+        let v = f64::from(self.values[fy as usize * self.dims[0] + fx as usize]);
+        // f32 rounding and the distance from the cell centre, both on the safe side.
+        v * (1.0 - 1e-6) - std::f64::consts::FRAC_1_SQRT_2 * self.cell - 1e-9
+    }
 }
 
 /// Grid cells per side at most; cells are at least this many metres wide.
@@ -83,7 +155,7 @@ fn part_aabb(part: &BoxPart) -> [f64; 4] {
 impl CollisionWorld {
     /// Indexes the obstacles.
     pub fn new(obstacles: &[Obstacle]) -> CollisionWorld {
-        let shapes: Vec<ObstacleShape> = obstacles
+        let mut shapes: Vec<ObstacleShape> = obstacles
             .iter()
             .map(|o| {
                 let half = [0.5 * o.size[0], 0.5 * o.size[1]];
@@ -96,6 +168,7 @@ impl CollisionWorld {
                         o.center[0] + half[0],
                         o.center[1] + half[1],
                     ],
+                    first_cell: [0, 0],
                 }
             })
             .collect();
@@ -124,10 +197,12 @@ impl CollisionWorld {
             dims,
             cell_start: Vec::new(),
             cell_items: Vec::new(),
+            clearance: ClearanceField::new(&shapes, lo, hi),
         };
         let mut buckets: Vec<Vec<u32>> = vec![Vec::new(); dims[0] * dims[1]];
-        for (i, s) in shapes.iter().enumerate() {
+        for (i, s) in shapes.iter_mut().enumerate() {
             let ([x0, y0], [x1, y1]) = world.cell_range(&s.aabb);
+            s.first_cell = [x0, y0];
             for cy in y0..=y1 {
                 for cx in x0..=x1 {
                     buckets[cy * dims[0] + cx].push(i as u32);
@@ -165,8 +240,9 @@ impl CollisionWorld {
         )
     }
 
-    /// Calls `visit` with the index of every obstacle whose AABB overlaps `aabb` (possibly more
-    /// than once); stops early when `visit` returns false.
+    /// Calls `visit` once with the index of every obstacle whose AABB overlaps `aabb`; stops early
+    /// when `visit` returns false. An obstacle listed in several cells is visited only in the first
+    /// cell that both it and the query cover.
     fn for_each_near(&self, aabb: &[f64; 4], mut visit: impl FnMut(usize) -> bool) {
         if self.obstacles.is_empty() {
             return;
@@ -178,7 +254,11 @@ impl CollisionWorld {
                 let items =
                     &self.cell_items[self.cell_start[c] as usize..self.cell_start[c + 1] as usize];
                 for &i in items {
-                    let o = &self.obstacles[i as usize].aabb;
+                    let shape = &self.obstacles[i as usize];
+                    if cx != x0.max(shape.first_cell[0]) || cy != y0.max(shape.first_cell[1]) {
+                        continue;
+                    }
+                    let o = &shape.aabb;
                     let overlaps =
                         o[0] <= aabb[2] && aabb[0] <= o[2] && o[1] <= aabb[3] && aabb[1] <= o[3];
                     if overlaps && !visit(i as usize) {
@@ -192,13 +272,30 @@ impl CollisionWorld {
     /// True when no part of the footprint overlaps an obstacle (touching counts as overlap).
     pub fn parts_free(&self, parts: &[BoxPart]) -> bool {
         parts.iter().all(|part| {
-            let (pose, cuboid) = part_shape(part);
+            // Circles around and inside the box settle most pairs without the exact test.
+            let [hx, hy] = part.half_extents;
+            let (outer, inner) = (hx.hypot(hy), hx.min(hy));
+            let [cx, cy] = part.center;
+            if self.clearance.lower_bound(part.center) > outer {
+                return true;
+            }
+            let window = [cx - outer, cy - outer, cx + outer, cy + outer];
+            let mut shape = None;
             let mut free = true;
-            self.for_each_near(&part_aabb(part), |i| {
+            self.for_each_near(&window, |i| {
                 let o = &self.obstacles[i];
-                let relative = pose.inv_mul(&o.pose);
-                free =
-                    !query::details::intersection_test_cuboid_cuboid(&relative, &cuboid, &o.cuboid);
+                let gap_x = (o.aabb[0] - cx).max(cx - o.aabb[2]).max(0.0);
+                let gap_y = (o.aabb[1] - cy).max(cy - o.aabb[3]).max(0.0);
+                let gap = gap_x.hypot(gap_y);
+                free = if gap > outer {
+                    true
+                } else if gap < inner {
+                    false
+                } else {
+                    let (pose, cuboid) = *shape.get_or_insert_with(|| part_shape(part));
+                    let relative = pose.inv_mul(&o.pose);
+                    !query::details::intersection_test_cuboid_cuboid(&relative, &cuboid, &o.cuboid)
+                };
                 free
             });
             free

@@ -52,20 +52,22 @@ impl RoadmapHeuristic {
             ((env.max[0] - env.min[0]) / cell).ceil().max(1.0) as usize,
             ((env.max[1] - env.min[1]) / cell).ceil().max(1.0) as usize,
         ];
-        let blocked: Vec<bool> = (0..dims[0] * dims[1])
-            .map(|i| {
-                let (cx, cy) = (i % dims[0], i / dims[0]);
-                let lo = [env.min[0] + cx as f64 * cell, env.min[1] + cy as f64 * cell];
-                let hi = [lo[0] + cell, lo[1] + cell];
-                env.obstacles.iter().any(|o| {
-                    let (h0, h1) = (0.5 * o.size[0], 0.5 * o.size[1]);
-                    o.center[0] - h0 <= lo[0]
-                        && hi[0] <= o.center[0] + h0
-                        && o.center[1] - h1 <= lo[1]
-                        && hi[1] <= o.center[1] + h1
-                })
-            })
-            .collect();
+        // A cell is blocked when one obstacle covers it entirely.
+        let mut blocked = vec![false; dims[0] * dims[1]];
+        for o in &env.obstacles {
+            let (h0, h1) = (0.5 * o.size[0], 0.5 * o.size[1]);
+            let first = |lo: f64, k: usize| ((lo - env.min[k]) / cell).ceil().max(0.0) as usize;
+            let end = |hi: f64, k: usize| {
+                (((hi - env.min[k]) / cell).floor().max(0.0) as usize).min(dims[k])
+            };
+            let (x0, x1) = (first(o.center[0] - h0, 0), end(o.center[0] + h0, 0));
+            let (y0, y1) = (first(o.center[1] - h1, 1), end(o.center[1] + h1, 1));
+            for cy in y0..y1 {
+                for cx in x0..x1 {
+                    blocked[cy * dims[0] + cx] = true;
+                }
+            }
+        }
         let max_speed = problem
             .robot
             .metric()
