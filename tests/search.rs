@@ -15,14 +15,8 @@ use rand::RngExt;
 /// An angle just below π, for points on both sides of the ±π seam.
 const SEAM: f64 = std::f64::consts::PI - 0.0016;
 
-/// δ per robot for the canonical problems: 0.5 (DESIGN.md's default) except unicycle2, whose
-/// 1000-primitive rollout library needs 0.7 to solve bugtrap in a few seconds (at 0.5 it takes ~20 s).
-fn delta_for(robot: &str) -> f64 {
-    match robot {
-        "unicycle2_v0" => 0.7,
-        _ => 0.5,
-    }
-}
+/// δ for the canonical problems: DESIGN.md's default δ₀.
+const DELTA: f64 = 0.5;
 
 #[test]
 fn generated_primitives_follow_the_dynamics_and_are_canonical_and_deterministic() {
@@ -158,7 +152,7 @@ fn search_solves_every_canonical_problem_within_delta() {
         let problem = Problem::load(&problem_path(robot, instance)).unwrap();
         let library = load_library(&library_path(robot), problem.robot.as_ref()).unwrap();
         let index = primitive_index(&problem, &library);
-        let delta = delta_for(robot);
+        let delta = DELTA;
         let params = SearchParams {
             delta,
             time_limit_s: 60.0,
