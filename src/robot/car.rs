@@ -1,14 +1,13 @@
 //! Car pulling one trailer: state (x, y, θ0, θ1), control (v, φ).
 
-use super::{BoxPart, MetricTerm, ModelParams, Robot, posed_box, wrap_angle};
+use super::{BoxPart, MetricTerm, ModelParams, ModelSpec, Robot, posed_box, wrap_angle};
 
 /// dynobench `car_with_trailers` with one trailer:
 /// `ẋ = v cosθ0, ẏ = v sinθ0, θ̇0 = (v/l) tanφ, θ̇1 = (v/d) sin(θ0 − θ1)`,
 /// with the articulation constraint `|wrap(θ0 − θ1)| ≤ diff_max_abs` and two boxes (car, trailer).
 #[derive(Debug, Clone)]
 pub struct CarWithTrailer {
-    name: String,
-    dt: f64,
+    spec: ModelSpec,
     size: [f64; 2],
     size_trailer: [f64; 2],
     /// Wheel base l (m).
@@ -17,11 +16,6 @@ pub struct CarWithTrailer {
     hitch: f64,
     /// Articulation limit on |θ0 − θ1| (rad).
     diff_max_abs: f64,
-    x_lb: [f64; 4],
-    x_ub: [f64; 4],
-    u_lb: [f64; 2],
-    u_ub: [f64; 2],
-    metric: [MetricTerm; 3],
 }
 
 impl CarWithTrailer {
@@ -38,33 +32,32 @@ impl CarWithTrailer {
         let steering = p.required(&p.max_steering_abs, "max_steering_abs")?;
         let angular = p.max_angular_vel;
         Ok(CarWithTrailer {
-            name: name.to_string(),
-            dt: p.dt,
             size: p.size,
             size_trailer: p.required(&p.size_trailer, "size_trailer")?,
             wheel_base: p.required(&p.l, "l")?,
             hitch: hitches[0],
             diff_max_abs: p.diff_max_abs.unwrap_or(std::f64::consts::FRAC_PI_4),
-            x_lb: [f64::NEG_INFINITY; 4],
-            x_ub: [f64::INFINITY; 4],
-            u_lb: [p.min_vel, -steering],
-            u_ub: [p.max_vel, steering],
-            metric: [
-                MetricTerm::Position {
-                    weight: w[0],
-                    max_rate: p.max_vel.abs().max(p.min_vel.abs()),
-                },
-                MetricTerm::Angle {
-                    index: 2,
-                    weight: w[1],
-                    max_rate: angular,
-                },
-                MetricTerm::Angle {
-                    index: 3,
-                    weight: w[2],
-                    max_rate: angular,
-                },
-            ],
+            spec: ModelSpec {
+                name: name.to_string(),
+                dt: p.dt,
+                x_lb: vec![f64::NEG_INFINITY; 4],
+                x_ub: vec![f64::INFINITY; 4],
+                u_lb: vec![p.min_vel, -steering],
+                u_ub: vec![p.max_vel, steering],
+                metric: vec![
+                    p.position_term(w[0]),
+                    MetricTerm::Angle {
+                        index: 2,
+                        weight: w[1],
+                        max_rate: angular,
+                    },
+                    MetricTerm::Angle {
+                        index: 3,
+                        weight: w[2],
+                        max_rate: angular,
+                    },
+                ],
+            },
         })
     }
 
@@ -75,17 +68,14 @@ impl CarWithTrailer {
 }
 
 impl Robot for CarWithTrailer {
-    fn name(&self) -> &str {
-        &self.name
+    fn spec(&self) -> &ModelSpec {
+        &self.spec
     }
     fn state_names(&self) -> &'static [&'static str] {
         &["x [m]", "y [m]", "theta0 [rad]", "theta1 [rad]"]
     }
     fn control_names(&self) -> &'static [&'static str] {
         &["v [m/s]", "phi [rad]"]
-    }
-    fn dt(&self) -> f64 {
-        self.dt
     }
     fn angle_indices(&self) -> &'static [usize] {
         &[2, 3]
@@ -112,15 +102,6 @@ impl Robot for CarWithTrailer {
         fu[2 * 2] = tan / self.wheel_base;
         fu[2 * 2 + 1] = u[0] / self.wheel_base * (1.0 + tan * tan);
         fu[3 * 2] = (x[2] - x[3]).sin() / self.hitch;
-    }
-    fn state_bounds(&self) -> (&[f64], &[f64]) {
-        (&self.x_lb, &self.x_ub)
-    }
-    fn control_bounds(&self) -> (&[f64], &[f64]) {
-        (&self.u_lb, &self.u_ub)
-    }
-    fn metric(&self) -> &[MetricTerm] {
-        &self.metric
     }
     fn state_violation(&self, x: &[f64]) -> f64 {
         let (lb, ub) = self.state_bounds();

@@ -70,6 +70,25 @@ impl Default for BoxPart {
     }
 }
 
+/// What every model has, read from its model file.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ModelSpec {
+    /// dynobench type name.
+    pub name: String,
+    /// Euler time step (s).
+    pub dt: f64,
+    /// Lower state bounds (±∞ where unbounded).
+    pub x_lb: Vec<f64>,
+    /// Upper state bounds.
+    pub x_ub: Vec<f64>,
+    /// Lower control bounds.
+    pub u_lb: Vec<f64>,
+    /// Upper control bounds.
+    pub u_ub: Vec<f64>,
+    /// Terms of the distance and of `lower_bound_time`.
+    pub metric: Vec<MetricTerm>,
+}
+
 /// One term of a robot's weighted distance and of its `lower_bound_time`.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum MetricTerm {
@@ -117,28 +136,45 @@ impl MetricTerm {
 /// controls are slices of length `nx()` and `nu()`; outputs are written into caller buffers so that
 /// the search's inner loop does not allocate. Jacobians are row-major.
 pub trait Robot: Send + Sync + std::fmt::Debug {
-    /// dynobench type name, e.g. `unicycle1_v0`.
-    fn name(&self) -> &str;
+    /// The parameters every model has: name, time step, bounds, metric.
+    fn spec(&self) -> &ModelSpec;
     /// Names (with units) of the state components.
     fn state_names(&self) -> &'static [&'static str];
     /// Names (with units) of the control components.
     fn control_names(&self) -> &'static [&'static str];
-    /// Time step of the Euler integration (s).
-    fn dt(&self) -> f64;
     /// Indices of the SO(2) state components (wrapped to [−π, π) by `step`).
     fn angle_indices(&self) -> &'static [usize];
     /// Continuous dynamics `ẋ = f(x, u)`.
     fn velocity(&self, x: &[f64], u: &[f64], xdot: &mut [f64]);
-    /// Lower and upper state bounds; ±∞ where unbounded (position bounds come from the problem).
-    fn state_bounds(&self) -> (&[f64], &[f64]);
-    /// Lower and upper control bounds.
-    fn control_bounds(&self) -> (&[f64], &[f64]);
-    /// The terms of the weighted distance and of `lower_bound_time`.
-    fn metric(&self) -> &[MetricTerm];
     /// Number of boxes in the collision footprint.
     fn num_parts(&self) -> usize;
     /// Writes the collision boxes at state `x` into `parts[..num_parts()]`.
     fn collision_parts(&self, x: &[f64], parts: &mut [BoxPart]);
+
+    /// dynobench type name, e.g. `unicycle1_v0`.
+    fn name(&self) -> &str {
+        &self.spec().name
+    }
+
+    /// Time step of the Euler integration (s).
+    fn dt(&self) -> f64 {
+        self.spec().dt
+    }
+
+    /// Lower and upper state bounds; ±∞ where unbounded (position bounds come from the problem).
+    fn state_bounds(&self) -> (&[f64], &[f64]) {
+        (&self.spec().x_lb, &self.spec().x_ub)
+    }
+
+    /// Lower and upper control bounds.
+    fn control_bounds(&self) -> (&[f64], &[f64]) {
+        (&self.spec().u_lb, &self.spec().u_ub)
+    }
+
+    /// The terms of the weighted distance and of `lower_bound_time`.
+    fn metric(&self) -> &[MetricTerm] {
+        &self.spec().metric
+    }
 
     /// State dimension.
     fn nx(&self) -> usize {

@@ -2,6 +2,8 @@
 
 use serde::Deserialize;
 
+use super::MetricTerm;
+
 /// Parameters of a dynobench model file; which ones a model needs depends on `dynamics`.
 #[derive(Debug, Clone, Deserialize)]
 pub struct ModelParams {
@@ -54,6 +56,14 @@ impl ModelParams {
                 "distance_weights: expected {count} values, got {}",
                 self.distance_weights.len()
             ))
+        }
+    }
+
+    /// The position term of the metric: weight `weight`, top speed max(|min_vel|, |max_vel|).
+    pub fn position_term(&self, weight: f64) -> MetricTerm {
+        MetricTerm::Position {
+            weight,
+            max_rate: self.max_vel.abs().max(self.min_vel.abs()),
         }
     }
 }

@@ -1,18 +1,12 @@
 //! First-order unicycle: state (x, y, θ), control (v, ω).
 
-use super::{BoxPart, MetricTerm, ModelParams, Robot, posed_box};
+use super::{BoxPart, MetricTerm, ModelParams, ModelSpec, Robot, posed_box};
 
 /// dynobench `unicycle1`: `ẋ = v cosθ, ẏ = v sinθ, θ̇ = ω`, one body box.
 #[derive(Debug, Clone)]
 pub struct Unicycle1 {
-    name: String,
-    dt: f64,
+    spec: ModelSpec,
     size: [f64; 2],
-    x_lb: [f64; 3],
-    x_ub: [f64; 3],
-    u_lb: [f64; 2],
-    u_ub: [f64; 2],
-    metric: [MetricTerm; 2],
 }
 
 impl Unicycle1 {
@@ -21,40 +15,36 @@ impl Unicycle1 {
         let w = p.weights(2)?;
         let min_w = p.min_angular_vel.unwrap_or(-p.max_angular_vel);
         Ok(Unicycle1 {
-            name: name.to_string(),
-            dt: p.dt,
             size: p.size,
-            x_lb: [f64::NEG_INFINITY; 3],
-            x_ub: [f64::INFINITY; 3],
-            u_lb: [p.min_vel, min_w],
-            u_ub: [p.max_vel, p.max_angular_vel],
-            metric: [
-                MetricTerm::Position {
-                    weight: w[0],
-                    max_rate: p.max_vel.abs().max(p.min_vel.abs()),
-                },
-                MetricTerm::Angle {
-                    index: 2,
-                    weight: w[1],
-                    max_rate: p.max_angular_vel.abs().max(min_w.abs()),
-                },
-            ],
+            spec: ModelSpec {
+                name: name.to_string(),
+                dt: p.dt,
+                x_lb: vec![f64::NEG_INFINITY; 3],
+                x_ub: vec![f64::INFINITY; 3],
+                u_lb: vec![p.min_vel, min_w],
+                u_ub: vec![p.max_vel, p.max_angular_vel],
+                metric: vec![
+                    p.position_term(w[0]),
+                    MetricTerm::Angle {
+                        index: 2,
+                        weight: w[1],
+                        max_rate: p.max_angular_vel.abs().max(min_w.abs()),
+                    },
+                ],
+            },
         })
     }
 }
 
 impl Robot for Unicycle1 {
-    fn name(&self) -> &str {
-        &self.name
+    fn spec(&self) -> &ModelSpec {
+        &self.spec
     }
     fn state_names(&self) -> &'static [&'static str] {
         &["x [m]", "y [m]", "theta [rad]"]
     }
     fn control_names(&self) -> &'static [&'static str] {
         &["v [m/s]", "omega [rad/s]"]
-    }
-    fn dt(&self) -> f64 {
-        self.dt
     }
     fn angle_indices(&self) -> &'static [usize] {
         &[2]
@@ -74,15 +64,6 @@ impl Robot for Unicycle1 {
         fu[0] = c;
         fu[2] = s;
         fu[5] = 1.0;
-    }
-    fn state_bounds(&self) -> (&[f64], &[f64]) {
-        (&self.x_lb, &self.x_ub)
-    }
-    fn control_bounds(&self) -> (&[f64], &[f64]) {
-        (&self.u_lb, &self.u_ub)
-    }
-    fn metric(&self) -> &[MetricTerm] {
-        &self.metric
     }
     fn num_parts(&self) -> usize {
         1

@@ -1,18 +1,12 @@
 //! Second-order unicycle: state (x, y, θ, v, ω), control (a, α).
 
-use super::{BoxPart, MetricTerm, ModelParams, Robot, posed_box};
+use super::{BoxPart, MetricTerm, ModelParams, ModelSpec, Robot, posed_box};
 
 /// dynobench `unicycle2`: `ẋ = v cosθ, ẏ = v sinθ, θ̇ = ω, v̇ = a, ω̇ = α`, one body box.
 #[derive(Debug, Clone)]
 pub struct Unicycle2 {
-    name: String,
-    dt: f64,
+    spec: ModelSpec,
     size: [f64; 2],
-    x_lb: [f64; 5],
-    x_ub: [f64; 5],
-    u_lb: [f64; 2],
-    u_ub: [f64; 2],
-    metric: [MetricTerm; 4],
 }
 
 impl Unicycle2 {
@@ -24,50 +18,46 @@ impl Unicycle2 {
         let min_w = p.min_angular_vel.unwrap_or(-p.max_angular_vel);
         let inf = f64::INFINITY;
         Ok(Unicycle2 {
-            name: name.to_string(),
-            dt: p.dt,
             size: p.size,
-            x_lb: [-inf, -inf, -inf, p.min_vel, min_w],
-            x_ub: [inf, inf, inf, p.max_vel, p.max_angular_vel],
-            u_lb: [-acc, -angular_acc],
-            u_ub: [acc, angular_acc],
-            metric: [
-                MetricTerm::Position {
-                    weight: w[0],
-                    max_rate: p.max_vel.abs().max(p.min_vel.abs()),
-                },
-                MetricTerm::Angle {
-                    index: 2,
-                    weight: w[1],
-                    max_rate: p.max_angular_vel.abs().max(min_w.abs()),
-                },
-                MetricTerm::Linear {
-                    index: 3,
-                    weight: w[2],
-                    max_rate: acc,
-                },
-                MetricTerm::Linear {
-                    index: 4,
-                    weight: w[3],
-                    max_rate: angular_acc,
-                },
-            ],
+            spec: ModelSpec {
+                name: name.to_string(),
+                dt: p.dt,
+                x_lb: vec![-inf, -inf, -inf, p.min_vel, min_w],
+                x_ub: vec![inf, inf, inf, p.max_vel, p.max_angular_vel],
+                u_lb: vec![-acc, -angular_acc],
+                u_ub: vec![acc, angular_acc],
+                metric: vec![
+                    p.position_term(w[0]),
+                    MetricTerm::Angle {
+                        index: 2,
+                        weight: w[1],
+                        max_rate: p.max_angular_vel.abs().max(min_w.abs()),
+                    },
+                    MetricTerm::Linear {
+                        index: 3,
+                        weight: w[2],
+                        max_rate: acc,
+                    },
+                    MetricTerm::Linear {
+                        index: 4,
+                        weight: w[3],
+                        max_rate: angular_acc,
+                    },
+                ],
+            },
         })
     }
 }
 
 impl Robot for Unicycle2 {
-    fn name(&self) -> &str {
-        &self.name
+    fn spec(&self) -> &ModelSpec {
+        &self.spec
     }
     fn state_names(&self) -> &'static [&'static str] {
         &["x [m]", "y [m]", "theta [rad]", "v [m/s]", "omega [rad/s]"]
     }
     fn control_names(&self) -> &'static [&'static str] {
         &["a [m/s^2]", "alpha [rad/s^2]"]
-    }
-    fn dt(&self) -> f64 {
-        self.dt
     }
     fn angle_indices(&self) -> &'static [usize] {
         &[2]
@@ -91,15 +81,6 @@ impl Robot for Unicycle2 {
         fu.fill(0.0);
         fu[3 * 2] = 1.0;
         fu[4 * 2 + 1] = 1.0;
-    }
-    fn state_bounds(&self) -> (&[f64], &[f64]) {
-        (&self.x_lb, &self.x_ub)
-    }
-    fn control_bounds(&self) -> (&[f64], &[f64]) {
-        (&self.u_lb, &self.u_ub)
-    }
-    fn metric(&self) -> &[MetricTerm] {
-        &self.metric
     }
     fn num_parts(&self) -> usize {
         1
