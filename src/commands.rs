@@ -87,8 +87,10 @@ pub fn primitives(robot: &str, count: usize, seed: u64, out: &Path) -> anyhow::R
     Ok(())
 }
 
-/// Options of `dbtrain plan --search-only`.
-pub struct SearchOnly<'a> {
+/// Options of `dbtrain plan`.
+pub struct PlanArgs<'a> {
+    /// Stop after the search (write the δ-bounded trajectory) instead of optimizing it.
+    pub search_only: bool,
     /// Problem file.
     pub problem: &'a Path,
     /// Primitive library file.
@@ -111,9 +113,10 @@ pub struct SearchOnly<'a> {
     pub out: &'a Path,
 }
 
-/// `dbtrain plan --search-only`: one db-A* search; writes the δ-bounded trajectory, or reports
-/// "no solution" (returns false) when none was found within the limits.
-pub fn plan_search_only(args: &SearchOnly) -> anyhow::Result<bool> {
+/// `dbtrain plan`: one db-A* search, then (unless `search_only`) trajectory optimization and the
+/// independent check. Writes the δ-bounded or the feasible trajectory; returns false ("no
+/// solution") when the search finds nothing within the limits or the optimizer cannot repair it.
+pub fn plan(args: &PlanArgs) -> anyhow::Result<bool> {
     if !(args.delta.is_finite() && args.delta > 0.0) {
         anyhow::bail!("--delta: must be a positive number, got {}", args.delta);
     }
@@ -163,20 +166,69 @@ pub fn plan_search_only(args: &SearchOnly) -> anyhow::Result<bool> {
         eprintln!("no solution within the limits");
         return Ok(false);
     };
+    if args.search_only {
+        let solution = Solution {
+            cost: Some(found.actions.len() as f64 * robot.dt()),
+            feasible: Some(false),
+            states: found.states,
+            actions: found.actions,
+            delta: Some(args.delta),
+            time_s: Some(s.time_s),
+            solutions: Vec::new(),
+        };
+        solution.save(args.out)?;
+        eprintln!(
+            "wrote a delta-bounded trajectory of {} actions (cost {:.1} s) to {}",
+            solution.actions.len(),
+            solution.cost.unwrap_or(0.0),
+            args.out.display()
+        );
+        return Ok(true);
+    }
+    let params = crate::trajopt::TrajoptParams::default();
+    let result = crate::trajopt::optimize(
+        &problem,
+        &world,
+        &found.states,
+        &found.actions,
+        true,
+        &params,
+    );
+    let report = check_trajectory(
+        &problem,
+        &world,
+        &result.states,
+        &result.actions,
+        &CheckOptions::default(),
+    );
+    eprintln!(
+        "optimized in {} SQP iterations ({} QPs, {:.2} s in Clarabel, {:.2} s total): {}",
+        result.iterations,
+        result.qp.solves,
+        result.qp.solve_s,
+        result.qp.total_s,
+        report.summary()
+    );
+    if !report.feasible {
+        eprintln!(
+            "no solution: the optimizer could not repair the search result (try another --seed or a smaller --delta)"
+        );
+        return Ok(false);
+    }
+    let time_s = s.time_s + result.qp.total_s;
     let solution = Solution {
-        cost: Some(found.actions.len() as f64 * robot.dt()),
-        feasible: Some(false),
-        states: found.states,
-        actions: found.actions,
+        cost: Some(report.cost),
+        feasible: Some(true),
+        states: result.states,
+        actions: result.actions,
         delta: Some(args.delta),
-        time_s: Some(s.time_s),
+        time_s: Some(time_s),
         solutions: Vec::new(),
     };
     solution.save(args.out)?;
     eprintln!(
-        "wrote a delta-bounded trajectory of {} actions (cost {:.1} s) to {}",
-        solution.actions.len(),
-        solution.cost.unwrap_or(0.0),
+        "wrote a feasible trajectory (cost {:.1} s) to {}",
+        report.cost,
         args.out.display()
     );
     Ok(true)

@@ -14,3 +14,4 @@ pub mod render;
 pub mod robot;
 pub mod search;
 pub mod seed;
+pub mod trajopt;

@@ -22,9 +22,10 @@ struct Pending {
 
 #[derive(Subcommand)]
 enum Command {
-    /// Plan a trajectory for one problem. With --search-only: one db-A* search, writing the
-    /// δ-bounded trajectory (check it with `check --max-jump D`); exit 1 when none is found.
-    /// The full kMP-db-A* loop with trajectory optimization is not built yet.
+    /// Plan a trajectory for one problem: one db-A* search, then trajectory optimization (SQP on
+    /// Clarabel) and the independent check; writes the feasible trajectory, exit 1 when none is
+    /// found. --search-only writes the δ-bounded search result instead (check it with
+    /// `check --max-jump D`). The anytime kMP-db-A* loop is not built yet.
     Plan {
         /// Problem file (dynobench YAML).
         #[arg(long)]
@@ -35,7 +36,7 @@ enum Command {
         /// Use only the first N primitives of the library (it is in coverage order).
         #[arg(long, value_name = "N")]
         num_primitives: Option<usize>,
-        /// Run db-A* only (no trajectory optimization).
+        /// Stop after db-A*: write the δ-bounded trajectory, do not optimize it.
         #[arg(long)]
         search_only: bool,
         /// Discontinuity bound δ (robot distance).
@@ -165,10 +166,8 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
             seed,
             out,
         } => {
-            if !search_only {
-                return pending("plan without --search-only (trajectory optimization)", 4);
-            }
-            let found = dbtrain::commands::plan_search_only(&dbtrain::commands::SearchOnly {
+            let found = dbtrain::commands::plan(&dbtrain::commands::PlanArgs {
+                search_only,
                 problem: &problem,
                 primitives: &primitives,
                 num_primitives,

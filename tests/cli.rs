@@ -40,22 +40,39 @@ fn commands_not_built_yet_say_so_and_fail() {
             stderr(&output)
         );
     }
-    // The full planner (trajectory optimization) is not built yet: only --search-only runs.
+}
+
+#[test]
+fn plan_writes_a_solution_that_check_accepts() {
+    let dir = scratch("plan");
     let (p, lib) = (
-        problem_path("unicycle1_v0", "kink_0"),
-        common::library_path("unicycle1_v0"),
+        problem_path("unicycle2_v0", "kink_0"),
+        common::library_path("unicycle2_v0"),
     );
-    let output = dbtrain(&[
-        "plan",
-        "--problem",
+    let out = dir.join("sol.yaml");
+    let (p, lib, out) = (
         p.to_str().unwrap(),
-        "--primitives",
         lib.to_str().unwrap(),
-        "--out",
-        "/tmp/x.yaml",
-    ]);
-    assert_eq!(output.status.code(), Some(2));
-    assert!(stderr(&output).contains("not implemented yet"));
+        out.to_str().unwrap(),
+    );
+    let output = dbtrain(&["plan", "--problem", p, "--primitives", lib, "--out", out]);
+    assert!(output.status.success(), "{}", stderr(&output));
+    let check = dbtrain(&["check", "--problem", p, "--solution", out]);
+    assert_eq!(
+        check.status.code(),
+        Some(0),
+        "{}",
+        String::from_utf8_lossy(&check.stdout)
+    );
+    let solution = Solution::load(
+        std::path::Path::new(out),
+        Problem::load(std::path::Path::new(p))
+            .unwrap()
+            .robot
+            .as_ref(),
+    )
+    .unwrap();
+    assert_eq!(solution.feasible, Some(true));
 }
 
 #[test]

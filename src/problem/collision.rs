@@ -28,7 +28,8 @@ pub struct SignedDistance {
 }
 
 impl SignedDistance {
-    const NONE: SignedDistance = SignedDistance {
+    /// No obstacle: infinitely far.
+    pub const NONE: SignedDistance = SignedDistance {
         distance: f64::INFINITY,
         normal: [0.0; 2],
         point: [0.0; 2],
@@ -371,16 +372,31 @@ impl CollisionWorld {
     /// Signed distance (m) between the robot at state `x` and the nearest obstacle, with the
     /// normal and witness point the trajectory optimizer linearizes around.
     pub fn signed_distance(&self, robot: &dyn Robot, x: &[f64]) -> SignedDistance {
-        let mut parts = [BoxPart::default(); MAX_PARTS];
-        let n = robot.num_parts();
-        robot.collision_parts(x, &mut parts[..n]);
-        parts[..n]
+        let mut each = [SignedDistance::NONE; MAX_PARTS];
+        let n = self.part_signed_distances(robot, x, &mut each);
+        each[..n]
             .iter()
-            .enumerate()
-            .map(|(i, part)| self.part_signed_distance(part, i))
+            .copied()
             .fold(SignedDistance::NONE, |a, b| {
                 if b.distance < a.distance { b } else { a }
             })
+    }
+
+    /// The signed distance of each footprint part (body, trailer) at state `x`, written into
+    /// `out[..num_parts]`; returns the number of parts. The optimizer keeps every part clear.
+    pub fn part_signed_distances(
+        &self,
+        robot: &dyn Robot,
+        x: &[f64],
+        out: &mut [SignedDistance],
+    ) -> usize {
+        let mut parts = [BoxPart::default(); MAX_PARTS];
+        let n = robot.num_parts();
+        robot.collision_parts(x, &mut parts[..n]);
+        for (i, part) in parts[..n].iter().enumerate() {
+            out[i] = self.part_signed_distance(part, i);
+        }
+        n
     }
 
     /// Gradient of the signed distance with respect to the state, written into `grad[..nx]`:

@@ -60,11 +60,6 @@ impl CarWithTrailer {
             },
         })
     }
-
-    /// Articulation limit on |θ0 − θ1| (rad).
-    pub fn diff_max_abs(&self) -> f64 {
-        self.diff_max_abs
-    }
 }
 
 impl Robot for CarWithTrailer {
@@ -102,6 +97,9 @@ impl Robot for CarWithTrailer {
         fu[2 * 2] = tan / self.wheel_base;
         fu[2 * 2 + 1] = u[0] / self.wheel_base * (1.0 + tan * tan);
         fu[3 * 2] = (x[2] - x[3]).sin() / self.hitch;
+    }
+    fn articulation_limit(&self) -> Option<f64> {
+        Some(self.diff_max_abs)
     }
     fn state_violation(&self, x: &[f64]) -> f64 {
         let (lb, ub) = self.state_bounds();

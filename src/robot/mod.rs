@@ -223,6 +223,11 @@ pub trait Robot: Send + Sync + std::fmt::Debug {
         bound_violation(x, lb, ub)
     }
 
+    /// The limit (rad) on |θ0 − θ1| of a robot with a trailer (components 2 and 3), if any.
+    fn articulation_limit(&self) -> Option<f64> {
+        None
+    }
+
     /// How far `u` is outside the control bounds (0 when inside).
     fn control_violation(&self, u: &[f64]) -> f64 {
         let (lb, ub) = self.control_bounds();

@@ -1,0 +1,324 @@
+//! Trajectory optimization: repairs a δ-discontinuous search result into a trajectory that follows
+//! the Euler dynamics, starts at the start, ends at the goal and keeps every footprint part clear.
+//!
+//! Sequential quadratic programming on Clarabel (DESIGN.md, "Trajectory optimization"): variables
+//! x₀..x_K, u₀..u_{K−1} and a time scaling s (dt' = s·dt); each iteration linearizes the dynamics
+//! and the signed distances around the current trajectory and solves a QP with a trust region, the
+//! dynamics and collision constraints made elastic by ℓ1-penalized slacks (so every QP is feasible);
+//! a step is kept when it lowers the ℓ1 merit function, otherwise the trust region shrinks. With
+//! free time, the result is resampled to dt and optimized again with s = 1, so the output is plain
+//! Euler at the robot's dt. Angles are optimized unwrapped (continuous) and wrapped at the end.
+
+mod qp;
+
+use std::time::Instant;
+
+use crate::problem::{CollisionWorld, Problem, SignedDistance};
+use crate::robot::{MAX_NX, MAX_PARTS, Robot, wrap_angle};
+
+pub use qp::QpStats;
+
+/// Parameters of the optimizer.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct TrajoptParams {
+    /// Most SQP iterations per phase (free time, then fixed time).
+    pub max_iterations: usize,
+    /// Initial trust-region half width on every state and control component.
+    pub trust_region: f64,
+    /// ℓ1 penalty weight ρ on dynamics residuals and collision violations.
+    pub penalty: f64,
+    /// Weight of the duration s·K·dt (s) in the objective.
+    pub time_weight: f64,
+    /// Weight of Σ‖u_k‖² in the objective.
+    pub control_weight: f64,
+    /// Clearance (m) the optimizer asks of every footprint part.
+    pub collision_margin: f64,
+    /// Obstacles farther than this (m) from a part are left out of the QP.
+    pub collision_activation: f64,
+    /// Range of the time scaling s.
+    pub time_scale_bounds: (f64, f64),
+    /// Time scaling the free-time phase starts from (the search result's duration times this).
+    pub initial_time_scale: f64,
+    /// Stop when the largest constraint violation and the last step are below this.
+    pub tolerance: f64,
+    /// Wall-time limit for one call (s).
+    pub time_limit_s: f64,
+}
+
+impl Default for TrajoptParams {
+    fn default() -> Self {
+        TrajoptParams {
+            max_iterations: 40,
+            trust_region: 0.5,
+            penalty: 100.0,
+            time_weight: 1.0,
+            control_weight: 1e-2,
+            collision_margin: 0.01,
+            collision_activation: 0.3,
+            time_scale_bounds: (0.3, 4.0),
+            initial_time_scale: 1.0,
+            tolerance: 1e-7,
+            time_limit_s: 5.0,
+        }
+    }
+}
+
+/// What the optimizer returns.
+#[derive(Debug, Clone, PartialEq)]
+pub struct TrajoptResult {
+    /// States x₀..x_K (angles wrapped), Euler at dt.
+    pub states: Vec<Vec<f64>>,
+    /// Controls u₀..u_{K−1}.
+    pub actions: Vec<Vec<f64>>,
+    /// True when both phases met the tolerance.
+    pub converged: bool,
+    /// SQP iterations over both phases.
+    pub iterations: usize,
+    /// Largest dynamics residual / collision violation at the end (before the final rollout).
+    pub max_violation: f64,
+    /// Time scaling found by the free-time phase (1 = the initial duration).
+    pub time_scale: f64,
+    /// Time inside the QP solver and in total (s).
+    pub qp: QpStats,
+}
+
+/// A trajectory in the optimizer's coordinates: flattened, angles continuous.
+#[derive(Debug, Clone)]
+pub(crate) struct Trajectory {
+    pub(crate) nx: usize,
+    pub(crate) nu: usize,
+    pub(crate) x: Vec<f64>,
+    pub(crate) u: Vec<f64>,
+    pub(crate) s: f64,
+}
+
+impl Trajectory {
+    pub(crate) fn steps(&self) -> usize {
+        self.u.len() / self.nu
+    }
+    pub(crate) fn state(&self, k: usize) -> &[f64] {
+        &self.x[k * self.nx..(k + 1) * self.nx]
+    }
+    pub(crate) fn action(&self, k: usize) -> &[f64] {
+        &self.u[k * self.nu..(k + 1) * self.nu]
+    }
+}
+
+/// Makes the angle components continuous along the trajectory (and the car's trailer angle
+/// continuous relative to the car's heading, so the articulation limit stays linear).
+fn unwrap(robot: &dyn Robot, states: &[Vec<f64>]) -> Vec<f64> {
+    let nx = robot.nx();
+    let mut out: Vec<f64> = Vec::with_capacity(states.len() * nx);
+    for (k, x) in states.iter().enumerate() {
+        for i in 0..nx {
+            let v = if k > 0 && robot.angle_indices().contains(&i) {
+                let prev = out[(k - 1) * nx + i];
+                prev + wrap_angle(x[i] - prev)
+            } else {
+                x[i]
+            };
+            out.push(v);
+        }
+        if robot.articulation_limit().is_some() {
+            let heading = out[k * nx + 2];
+            out[k * nx + 3] = heading + wrap_angle(x[3] - heading);
+        }
+    }
+    out
+}
+
+/// The representative of `target` whose angles are nearest to `near`'s.
+fn nearest_representative(robot: &dyn Robot, target: &[f64], near: &[f64]) -> Vec<f64> {
+    let mut out = target.to_vec();
+    for &i in robot.angle_indices() {
+        out[i] = near[i] + wrap_angle(target[i] - near[i]);
+    }
+    if robot.articulation_limit().is_some() {
+        out[3] = out[2] + wrap_angle(target[3] - target[2]);
+    }
+    out
+}
+
+/// Per step: the dynamics residual x_{k+1} − x_k − s·dt·f(x_k, u_k) (ℓ1 norm) and, per state and
+/// part, how far it is inside the margin; their sums weighted by ρ plus the objective make the merit.
+pub(crate) fn merit(
+    problem: &Problem,
+    world: &CollisionWorld,
+    t: &Trajectory,
+    params: &TrajoptParams,
+) -> (f64, f64) {
+    let robot = problem.robot.as_ref();
+    let (nx, dt) = (robot.nx(), robot.dt());
+    let mut f = [0.0; MAX_NX];
+    let mut violation_sum = 0.0;
+    let mut violation_max: f64 = 0.0;
+    for k in 0..t.steps() {
+        robot.velocity(t.state(k), t.action(k), &mut f[..nx]);
+        for (i, fi) in f[..nx].iter().enumerate() {
+            let r = (t.x[(k + 1) * nx + i] - t.x[k * nx + i] - t.s * dt * fi).abs();
+            violation_sum += r;
+            violation_max = violation_max.max(r);
+        }
+    }
+    let mut sds = [SignedDistance::NONE; MAX_PARTS];
+    for k in 0..=t.steps() {
+        let n = world.part_signed_distances(robot, t.state(k), &mut sds);
+        for sd in &sds[..n] {
+            let inside = (params.collision_margin - sd.distance).max(0.0);
+            violation_sum += inside;
+            violation_max = violation_max.max(inside);
+        }
+    }
+    let objective = params.time_weight * t.s * t.steps() as f64 * dt
+        + params.control_weight * t.u.iter().map(|v| v * v).sum::<f64>();
+    (objective + params.penalty * violation_sum, violation_max)
+}
+
+/// One SQP phase from `t`; returns the iterations used and whether it converged.
+fn sqp(
+    problem: &Problem,
+    world: &CollisionWorld,
+    t: &mut Trajectory,
+    free_time: bool,
+    params: &TrajoptParams,
+    deadline: Instant,
+    stats: &mut QpStats,
+) -> (usize, bool) {
+    let mut radius = params.trust_region;
+    let (mut current, _) = merit(problem, world, t, params);
+    let mut iterations = 0;
+    while iterations < params.max_iterations && Instant::now() < deadline {
+        iterations += 1;
+        let Some(candidate) = qp::step(problem, world, t, free_time, radius, params, stats) else {
+            radius *= 0.5;
+            if radius < 1e-6 {
+                break;
+            }
+            continue;
+        };
+        let (value, violation) = merit(problem, world, &candidate, params);
+        let step = candidate
+            .x
+            .iter()
+            .zip(&t.x)
+            .chain(candidate.u.iter().zip(&t.u))
+            .map(|(a, b)| (a - b).abs())
+            .fold((candidate.s - t.s).abs(), f64::max);
+        if value <= current + 1e-12 {
+            let settled = current - value <= 1e-6 * current.abs().max(1.0) || step <= 1e-4;
+            *t = candidate;
+            current = value;
+            if violation <= params.tolerance && settled {
+                return (iterations, true);
+            }
+            radius = (radius * 2.0).min(params.trust_region * 4.0);
+        } else {
+            radius *= 0.3;
+            if radius < 1e-7 {
+                let (_, violation) = merit(problem, world, t, params);
+                return (iterations, violation <= params.tolerance);
+            }
+        }
+    }
+    let (_, violation) = merit(problem, world, t, params);
+    (iterations, violation <= params.tolerance)
+}
+
+/// Resamples a time-scaled trajectory to the robot's dt: K' = round(s·K) steps, states
+/// interpolated linearly in time, controls held piecewise constant.
+fn resample(t: &Trajectory) -> Trajectory {
+    let (nx, nu, steps) = (t.nx, t.nu, t.steps());
+    let duration = t.s * steps as f64; // in units of dt
+    let new_steps = (duration.round() as usize).max(1);
+    let mut x = Vec::with_capacity((new_steps + 1) * nx);
+    let mut u = Vec::with_capacity(new_steps * nu);
+    for j in 0..=new_steps {
+        let position = (j as f64 * duration / new_steps as f64) / t.s; // old step index (fractional)
+        let k = (position.floor() as usize).min(steps - 1);
+        let w = (position - k as f64).clamp(0.0, 1.0);
+        for i in 0..nx {
+            x.push((1.0 - w) * t.x[k * nx + i] + w * t.x[(k + 1) * nx + i]);
+        }
+        if j < new_steps {
+            u.extend_from_slice(t.action(k));
+        }
+    }
+    Trajectory {
+        nx,
+        nu,
+        x,
+        u,
+        s: 1.0,
+    }
+}
+
+/// Repairs `states`/`actions` (e.g. a db-A* result) into a trajectory from the problem's start to
+/// its goal. With `free_time`, the duration is optimized too, then resampled to dt.
+pub fn optimize(
+    problem: &Problem,
+    world: &CollisionWorld,
+    states: &[Vec<f64>],
+    actions: &[Vec<f64>],
+    free_time: bool,
+    params: &TrajoptParams,
+) -> TrajoptResult {
+    let clock = Instant::now();
+    let deadline = clock + std::time::Duration::from_secs_f64(params.time_limit_s.max(0.0));
+    let robot = problem.robot.as_ref();
+    let (nx, nu) = (robot.nx(), robot.nu());
+    let mut x = unwrap(robot, states);
+    // Pin the ends: the start exactly, the goal at the representative nearest the last state.
+    let first = nearest_representative(robot, &problem.start, &x[..nx]);
+    x[..nx].copy_from_slice(&first);
+    let last = x.len() - nx;
+    let goal = nearest_representative(robot, &problem.goal, &x[last..]);
+    x[last..].copy_from_slice(&goal);
+    let mut t = Trajectory {
+        nx,
+        nu,
+        x,
+        u: actions.concat(),
+        s: 1.0,
+    };
+    let mut stats = QpStats::default();
+    let mut iterations = 0;
+    let mut converged = true;
+    let mut time_scale = 1.0;
+    if t.steps() > 0 {
+        if free_time {
+            t.s = params.initial_time_scale;
+            let (n, ok) = sqp(problem, world, &mut t, true, params, deadline, &mut stats);
+            iterations += n;
+            time_scale = t.s;
+            converged &= ok;
+            t = resample(&t);
+            let last = t.x.len() - nx;
+            let goal = nearest_representative(robot, &problem.goal, &t.x[last..]);
+            t.x[last..].copy_from_slice(&goal);
+        }
+        let (n, ok) = sqp(problem, world, &mut t, false, params, deadline, &mut stats);
+        iterations += n;
+        converged &= ok;
+    }
+    let (_, max_violation) = merit(problem, world, &t, params);
+    stats.total_s = clock.elapsed().as_secs_f64();
+    let states = (0..=t.steps())
+        .map(|k| {
+            let mut s = t.state(k).to_vec();
+            for &i in robot.angle_indices() {
+                s[i] = wrap_angle(s[i]);
+            }
+            s
+        })
+        .collect();
+    let actions = (0..t.steps()).map(|k| t.action(k).to_vec()).collect();
+    TrajoptResult {
+        states,
+        actions,
+        converged,
+        iterations,
+        max_violation,
+        time_scale,
+        qp: stats,
+    }
+}

@@ -1,0 +1,247 @@
+//! One SQP step: the QP linearized around the current trajectory, built as sparse triplets and
+//! solved with Clarabel.
+//!
+//! Variables z = [x₀..x_K, u₀..u_{K−1}, s, p, n, c]: states, controls, time scaling, the positive
+//! and negative parts of each dynamics residual, and one slack per active collision constraint.
+//! Clarabel's form is A·z + slack = b with slack in a cone: zero cone rows are equalities, the
+//! nonnegative cone rows read A·z ≤ b.
+
+use std::time::Instant;
+
+use clarabel::algebra::CscMatrix;
+use clarabel::solver::{
+    DefaultSettingsBuilder, DefaultSolver, IPSolver, SolverStatus, SupportedConeT,
+};
+
+use super::{Trajectory, TrajoptParams};
+use crate::problem::{CollisionWorld, Problem, SignedDistance};
+use crate::robot::{MAX_NX, MAX_PARTS};
+
+/// Time spent in the optimizer.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct QpStats {
+    /// QPs solved.
+    pub solves: usize,
+    /// Time inside Clarabel (s).
+    pub solve_s: f64,
+    /// Total time of the optimization (s).
+    pub total_s: f64,
+}
+
+/// Rows of the constraint matrix under construction, as triplets.
+struct Rows {
+    i: Vec<usize>,
+    j: Vec<usize>,
+    v: Vec<f64>,
+    b: Vec<f64>,
+}
+
+impl Rows {
+    fn new() -> Self {
+        Rows {
+            i: Vec::new(),
+            j: Vec::new(),
+            v: Vec::new(),
+            b: Vec::new(),
+        }
+    }
+    /// Adds the row Σ coef·z[col] (= or ≤) rhs.
+    fn push(&mut self, terms: &[(usize, f64)], rhs: f64) {
+        let row = self.b.len();
+        for &(col, coef) in terms {
+            if coef != 0.0 {
+                self.i.push(row);
+                self.j.push(col);
+                self.v.push(coef);
+            }
+        }
+        self.b.push(rhs);
+    }
+    fn len(&self) -> usize {
+        self.b.len()
+    }
+}
+
+/// Solves the QP around `t` with trust-region half width `radius`; None if Clarabel fails.
+pub(super) fn step(
+    problem: &Problem,
+    world: &CollisionWorld,
+    t: &Trajectory,
+    free_time: bool,
+    radius: f64,
+    params: &TrajoptParams,
+    stats: &mut QpStats,
+) -> Option<Trajectory> {
+    let robot = problem.robot.as_ref();
+    let (nx, nu, dt) = (robot.nx(), robot.nu(), robot.dt());
+    let steps = t.steps();
+    let xi = |k: usize, i: usize| k * nx + i;
+    let ui = |k: usize, j: usize| (steps + 1) * nx + k * nu + j;
+    let si = (steps + 1) * nx + steps * nu;
+    let pi = |k: usize, i: usize| si + 1 + 2 * (k * nx + i);
+
+    // Active collision constraints: (state index, signed distance, gradient).
+    let mut collisions: Vec<(usize, f64, [f64; MAX_NX])> = Vec::new();
+    let mut sds = [SignedDistance::NONE; MAX_PARTS];
+    for k in 1..steps {
+        let x = t.state(k);
+        let n = world.part_signed_distances(robot, x, &mut sds);
+        for sd in &sds[..n] {
+            if sd.distance < params.collision_activation {
+                let mut grad = [0.0; MAX_NX];
+                world.signed_distance_gradient(robot, x, sd, &mut grad);
+                collisions.push((k, sd.distance, grad));
+            }
+        }
+    }
+    let ci = |c: usize| si + 1 + 2 * steps * nx + c;
+    let n_vars = si + 1 + 2 * steps * nx + collisions.len();
+
+    // Equalities: start, goal, dynamics, fixed s.
+    let mut eq = Rows::new();
+    for i in 0..nx {
+        eq.push(&[(xi(0, i), 1.0)], t.x[xi(0, i)]);
+        eq.push(&[(xi(steps, i), 1.0)], t.x[xi(steps, i)]);
+    }
+    let (mut f, mut fx, mut fu) = ([0.0; MAX_NX], [0.0; MAX_NX * MAX_NX], [0.0; MAX_NX * 2]);
+    let mut terms: Vec<(usize, f64)> = Vec::with_capacity(2 * nx + nu + 3);
+    for k in 0..steps {
+        let (x, u) = (t.state(k), t.action(k));
+        robot.velocity(x, u, &mut f[..nx]);
+        robot.velocity_jacobians(x, u, &mut fx[..nx * nx], &mut fu[..nx * nu]);
+        for i in 0..nx {
+            // x_{k+1,i} − x_{k,i} − dt(s̄ A_i x + s̄ B_i u + f̄_i s) + p − n = −dt s̄ (A_i x̄ + B_i ū)
+            terms.clear();
+            terms.push((xi(k + 1, i), 1.0));
+            let mut constant = 0.0;
+            for j in 0..nx {
+                let a = fx[i * nx + j];
+                let coef = -dt * t.s * a + if i == j { -1.0 } else { 0.0 };
+                terms.push((xi(k, j), coef));
+                constant += a * x[j];
+            }
+            for j in 0..nu {
+                let bij = fu[i * nu + j];
+                terms.push((ui(k, j), -dt * t.s * bij));
+                constant += bij * u[j];
+            }
+            terms.push((si, -dt * f[i]));
+            terms.push((pi(k, i), 1.0));
+            terms.push((pi(k, i) + 1, -1.0));
+            eq.push(&terms, -dt * t.s * constant);
+        }
+    }
+    if !free_time {
+        eq.push(&[(si, 1.0)], t.s);
+    }
+
+    // Inequalities (A z ≤ b): trust region ∩ bounds, articulation, slacks ≥ 0, collisions.
+    let mut le = Rows::new();
+    let env = &problem.environment;
+    let (x_lb, x_ub) = robot.state_bounds();
+    let (u_lb, u_ub) = robot.control_bounds();
+    for k in 0..=steps {
+        for i in 0..nx {
+            let v = t.x[xi(k, i)];
+            let (mut lo, mut hi) = (v - radius, v + radius);
+            let (lb, ub) = if i < 2 {
+                (env.min[i], env.max[i])
+            } else {
+                (x_lb[i], x_ub[i])
+            };
+            lo = lo.max(lb.min(v));
+            hi = hi.min(ub.max(v));
+            le.push(&[(xi(k, i), 1.0)], hi);
+            le.push(&[(xi(k, i), -1.0)], -lo);
+        }
+    }
+    for k in 0..steps {
+        for j in 0..nu {
+            let v = t.u[k * nu + j];
+            let lo = (v - radius).max(u_lb[j].min(v));
+            let hi = (v + radius).min(u_ub[j].max(v));
+            le.push(&[(ui(k, j), 1.0)], hi);
+            le.push(&[(ui(k, j), -1.0)], -lo);
+        }
+    }
+    if free_time {
+        let (lo, hi) = params.time_scale_bounds;
+        le.push(&[(si, 1.0)], (t.s + 0.2 * radius).min(hi).max(t.s));
+        le.push(&[(si, -1.0)], -((t.s - 0.2 * radius).max(lo).min(t.s)));
+    }
+    if let Some(limit) = robot.articulation_limit() {
+        for k in 0..=steps {
+            let d = t.x[xi(k, 2)] - t.x[xi(k, 3)];
+            le.push(&[(xi(k, 2), 1.0), (xi(k, 3), -1.0)], limit.max(d));
+            le.push(&[(xi(k, 2), -1.0), (xi(k, 3), 1.0)], limit.max(-d));
+        }
+    }
+    for col in si + 1..n_vars {
+        le.push(&[(col, -1.0)], 0.0);
+    }
+    for (c, (k, distance, grad)) in collisions.iter().enumerate() {
+        // d + g·(x − x̄) + c ≥ margin  ⇔  −g·x − c ≤ d − g·x̄ − margin
+        terms.clear();
+        let mut gx = 0.0;
+        for (i, g) in grad[..nx].iter().enumerate() {
+            terms.push((xi(*k, i), -g));
+            gx += g * t.x[xi(*k, i)];
+        }
+        terms.push((ci(c), -1.0));
+        le.push(&terms, distance - gx - params.collision_margin);
+    }
+
+    // Objective: time_weight·K·dt·s + control_weight·Σu² + ρ·Σ slacks (½ zᵀPz + qᵀz).
+    let mut q = vec![0.0; n_vars];
+    q[si] = params.time_weight * steps as f64 * dt;
+    for v in q.iter_mut().skip(si + 1) {
+        *v = params.penalty;
+    }
+    let p_cols: Vec<usize> = (0..steps * nu).map(|k| (steps + 1) * nx + k).collect();
+    let p = CscMatrix::new_from_triplets(
+        n_vars,
+        n_vars,
+        p_cols.clone(),
+        p_cols,
+        vec![2.0 * params.control_weight; steps * nu],
+    );
+    let n_eq = eq.len();
+    let mut rows_i = eq.i;
+    rows_i.extend(le.i.iter().map(|r| r + n_eq));
+    let mut rows_j = eq.j;
+    rows_j.extend(le.j);
+    let mut values = eq.v;
+    values.extend(le.v);
+    let mut b = eq.b;
+    b.extend(le.b);
+    let n_le = b.len() - n_eq;
+    let a = CscMatrix::new_from_triplets(b.len(), n_vars, rows_i, rows_j, values);
+    let cones = [
+        SupportedConeT::ZeroConeT(n_eq),
+        SupportedConeT::NonnegativeConeT(n_le),
+    ];
+    let settings = DefaultSettingsBuilder::default()
+        .verbose(false)
+        .max_iter(100)
+        .build()
+        .ok()?;
+    let clock = Instant::now();
+    let mut solver = DefaultSolver::new(&p, &q, &a, &b, &cones, settings).ok()?;
+    solver.solve();
+    stats.solves += 1;
+    stats.solve_s += clock.elapsed().as_secs_f64();
+    if !matches!(
+        solver.solution.status,
+        SolverStatus::Solved | SolverStatus::AlmostSolved
+    ) {
+        return None;
+    }
+    let z = &solver.solution.x;
+    Some(Trajectory {
+        nx,
+        nu,
+        x: z[..(steps + 1) * nx].to_vec(),
+        u: z[(steps + 1) * nx..si].to_vec(),
+        s: z[si],
+    })
+}
