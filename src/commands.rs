@@ -89,72 +89,162 @@ pub fn primitives(robot: &str, count: usize, seed: u64, out: &Path) -> anyhow::R
 
 /// Options of `dbtrain plan`.
 pub struct PlanArgs<'a> {
-    /// Stop after the search (write the δ-bounded trajectory) instead of optimizing it.
+    /// One db-A* search, writing the δ-bounded trajectory, instead of the full loop.
     pub search_only: bool,
     /// Problem file.
     pub problem: &'a Path,
-    /// Primitive library file.
-    pub primitives: &'a Path,
-    /// Use only the first N primitives of the library.
+    /// Primitive library file; None: the default library, generated once under `data/`.
+    pub primitives: Option<&'a Path>,
+    /// Planner config (TOML); None: the robot's embedded default.
+    pub config: Option<&'a Path>,
+    /// Overrides the config's first-iteration primitive count.
     pub num_primitives: Option<usize>,
-    /// Discontinuity bound δ.
-    pub delta: f64,
-    /// Wall-time limit (s).
-    pub time_limit_s: f64,
-    /// Most new nodes per expansion.
-    pub max_new_nodes: usize,
-    /// Weight of the heuristic (≥ 1).
-    pub heuristic_weight: f64,
-    /// Most applicable primitives tried per expansion.
-    pub max_candidates: usize,
-    /// Seed of the primitive shuffle.
+    /// Overrides the config's δ₀.
+    pub delta: Option<f64>,
+    /// Overrides the config's time limit (s).
+    pub time_limit_s: Option<f64>,
+    /// Overrides the config's heuristic weight.
+    pub heuristic_weight: Option<f64>,
+    /// Overrides the config's cap on primitives tried per expansion.
+    pub max_candidates: Option<usize>,
+    /// Seed of every random choice.
     pub seed: u64,
     /// Output solution file.
     pub out: &'a Path,
 }
 
-/// `dbtrain plan`: one db-A* search, then (unless `search_only`) trajectory optimization and the
-/// independent check. Writes the δ-bounded or the feasible trajectory; returns false ("no
-/// solution") when the search finds nothing within the limits or the optimizer cannot repair it.
+/// Primitives in the default library generated for `plan` without `--primitives`.
+const DEFAULT_LIBRARY_SIZE: usize = 2000;
+
+/// The default library of `robot`: `data/primitives/<robot>_rollout_<N>.parquet`, generated (seed 0)
+/// and written on first use.
+fn default_library(
+    robot: &dyn crate::robot::Robot,
+) -> anyhow::Result<crate::primitive::PrimitiveLibrary> {
+    let path = Path::new("data/primitives").join(format!(
+        "{}_rollout_{DEFAULT_LIBRARY_SIZE}.parquet",
+        robot.name()
+    ));
+    if path.exists() {
+        return Ok(crate::primitive::load_library(&path, robot)?);
+    }
+    eprintln!("generating the default library {} (once)", path.display());
+    let config = crate::primitive::RolloutConfig {
+        count: DEFAULT_LIBRARY_SIZE,
+        seed: 0,
+        ..Default::default()
+    };
+    let library = crate::primitive::rollout_library(robot, &config, true);
+    crate::primitive::save_library(&library, robot, &path)?;
+    Ok(library)
+}
+
+/// `dbtrain plan`: the kMP-db-A* loop (or, with `search_only`, one db-A* search). Writes the best
+/// trajectory with the anytime list; returns false ("no solution") when nothing was found.
 pub fn plan(args: &PlanArgs) -> anyhow::Result<bool> {
-    if !(args.delta.is_finite() && args.delta > 0.0) {
-        anyhow::bail!("--delta: must be a positive number, got {}", args.delta);
-    }
-    if !(args.time_limit_s.is_finite() && args.time_limit_s >= 0.0) {
-        anyhow::bail!(
-            "--time-limit: must be a number of seconds ≥ 0, got {}",
-            args.time_limit_s
-        );
-    }
-    if !(args.heuristic_weight.is_finite() && args.heuristic_weight >= 1.0) {
-        anyhow::bail!(
-            "--weight: must be a number ≥ 1, got {}",
-            args.heuristic_weight
-        );
-    }
     let problem = Problem::load(args.problem)?;
     let robot = problem.robot.as_ref();
-    let mut library = crate::primitive::load_library(args.primitives, robot)?;
+    let mut params = match args.config {
+        Some(path) => crate::planner::PlannerParams::load(path)?,
+        None => crate::planner::default_params(robot.name()),
+    };
     if let Some(n) = args.num_primitives {
-        library = library.prefix(n);
+        params.primitives = n;
     }
+    if let Some(delta) = args.delta {
+        params.delta = delta;
+    }
+    if let Some(limit) = args.time_limit_s {
+        params.time_limit_s = limit;
+    }
+    if let Some(w) = args.heuristic_weight {
+        params.heuristic_weight = w;
+    }
+    if let Some(c) = args.max_candidates {
+        params.max_candidates = c.max(1);
+    }
+    params.validate("command line")?;
+    let library = match args.primitives {
+        Some(path) => crate::primitive::load_library(path, robot)?,
+        None => default_library(robot)?,
+    };
+    if args.search_only {
+        return search_only(&problem, &library, &params, args);
+    }
+    let mut source = crate::planner::LibrarySource::new(library);
+    let outcome = crate::planner::plan(&problem, &mut source, &params, args.seed);
+    for it in outcome.iterations.iter().filter(|it| it.cost.is_some()) {
+        eprintln!(
+            "iteration {}: {} primitives, delta {:.3}: {} expansions in {:.3} s, optimizer {:.2} s{}",
+            it.iteration,
+            it.primitives,
+            it.delta,
+            it.search.expansions,
+            it.search.time_s,
+            it.optimizer_s,
+            it.cost
+                .map(|c| format!(" -> solution, cost {c:.1} s"))
+                .unwrap_or_default()
+        );
+    }
+    eprintln!(
+        "{} iterations in {:.2} s",
+        outcome.iterations.len(),
+        outcome.time_s
+    );
+    let Some(best) = outcome.solutions.last().cloned() else {
+        eprintln!("no solution within {:.1} s", params.time_limit_s);
+        return Ok(false);
+    };
+    let solution = Solution {
+        cost: Some(best.cost),
+        feasible: Some(true),
+        states: best.states.clone(),
+        actions: best.actions.clone(),
+        delta: best.delta,
+        time_s: Some(best.time_s),
+        solutions: outcome.solutions.clone(),
+    };
+    solution.save(args.out)?;
+    let first = &outcome.solutions[0];
+    eprintln!(
+        "wrote {} (best cost {:.1} s at {:.2} s; first {:.1} s at {:.2} s; {} solutions)",
+        args.out.display(),
+        best.cost,
+        best.time_s,
+        first.cost,
+        first.time_s,
+        outcome.solutions.len()
+    );
+    Ok(true)
+}
+
+/// `dbtrain plan --search-only`: one db-A* search with the first iteration's settings.
+fn search_only(
+    problem: &Problem,
+    library: &crate::primitive::PrimitiveLibrary,
+    params: &crate::planner::PlannerParams,
+    args: &PlanArgs,
+) -> anyhow::Result<bool> {
+    let robot = problem.robot.as_ref();
+    let library = library.prefix(params.primitives);
     let world = problem.world();
-    let index = crate::search::primitive_index(&problem, &library);
-    let params = crate::search::SearchParams {
-        delta: args.delta,
-        time_limit_s: args.time_limit_s,
-        max_new_nodes: args.max_new_nodes.max(1),
-        heuristic_weight: args.heuristic_weight,
-        max_candidates: args.max_candidates.max(1),
+    let index = crate::search::primitive_index(problem, &library);
+    let search_params = crate::search::SearchParams {
+        delta: params.delta,
+        time_limit_s: params.time_limit_s,
+        heuristic_weight: params.heuristic_weight,
+        max_candidates: params.max_candidates,
         ..Default::default()
     };
     let mut rng = crate::seed::rng_for(args.seed, 0);
-    let outcome = crate::search::search(&problem, &world, &library, &index, &params, &mut rng);
+    let outcome =
+        crate::search::search(problem, &world, &library, &index, &search_params, &mut rng);
     let s = &outcome.stats;
     eprintln!(
         "{} primitives, delta {}: {} expansions ({:.0}/s), {} nodes, {} collision checks, {} NN queries, {:.3} s",
         library.len(),
-        args.delta,
+        params.delta,
         s.expansions,
         s.expansions_per_s(),
         s.nodes,
@@ -166,69 +256,20 @@ pub fn plan(args: &PlanArgs) -> anyhow::Result<bool> {
         eprintln!("no solution within the limits");
         return Ok(false);
     };
-    if args.search_only {
-        let solution = Solution {
-            cost: Some(found.actions.len() as f64 * robot.dt()),
-            feasible: Some(false),
-            states: found.states,
-            actions: found.actions,
-            delta: Some(args.delta),
-            time_s: Some(s.time_s),
-            solutions: Vec::new(),
-        };
-        solution.save(args.out)?;
-        eprintln!(
-            "wrote a delta-bounded trajectory of {} actions (cost {:.1} s) to {}",
-            solution.actions.len(),
-            solution.cost.unwrap_or(0.0),
-            args.out.display()
-        );
-        return Ok(true);
-    }
-    let params = crate::trajopt::TrajoptParams::default();
-    let result = crate::trajopt::optimize(
-        &problem,
-        &world,
-        &found.states,
-        &found.actions,
-        true,
-        &params,
-    );
-    let report = check_trajectory(
-        &problem,
-        &world,
-        &result.states,
-        &result.actions,
-        &CheckOptions::default(),
-    );
-    eprintln!(
-        "optimized in {} SQP iterations ({} QPs, {:.2} s in Clarabel, {:.2} s total): {}",
-        result.iterations,
-        result.qp.solves,
-        result.qp.solve_s,
-        result.qp.total_s,
-        report.summary()
-    );
-    if !report.feasible {
-        eprintln!(
-            "no solution: the optimizer could not repair the search result (try another --seed or a smaller --delta)"
-        );
-        return Ok(false);
-    }
-    let time_s = s.time_s + result.qp.total_s;
     let solution = Solution {
-        cost: Some(report.cost),
-        feasible: Some(true),
-        states: result.states,
-        actions: result.actions,
-        delta: Some(args.delta),
-        time_s: Some(time_s),
+        cost: Some(found.actions.len() as f64 * robot.dt()),
+        feasible: Some(false),
+        states: found.states,
+        actions: found.actions,
+        delta: Some(params.delta),
+        time_s: Some(s.time_s),
         solutions: Vec::new(),
     };
     solution.save(args.out)?;
     eprintln!(
-        "wrote a feasible trajectory (cost {:.1} s) to {}",
-        report.cost,
+        "wrote a delta-bounded trajectory of {} actions (cost {:.1} s) to {}",
+        solution.actions.len(),
+        solution.cost.unwrap_or(0.0),
         args.out.display()
     );
     Ok(true)

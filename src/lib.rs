@@ -8,6 +8,7 @@
 pub mod check;
 pub mod commands;
 pub mod error;
+pub mod planner;
 pub mod primitive;
 pub mod problem;
 pub mod render;

@@ -22,38 +22,39 @@ struct Pending {
 
 #[derive(Subcommand)]
 enum Command {
-    /// Plan a trajectory for one problem: one db-A* search, then trajectory optimization (SQP on
-    /// Clarabel) and the independent check; writes the feasible trajectory, exit 1 when none is
-    /// found. --search-only writes the δ-bounded search result instead (check it with
-    /// `check --max-jump D`). The anytime kMP-db-A* loop is not built yet.
+    /// Plan a trajectory for one problem with kMP-db-A* (anytime): repeated db-A* searches with
+    /// more primitives and a smaller δ, each result repaired by trajectory optimization and
+    /// checked; writes the best trajectory and every solution found (`solutions:`), exit 1 when
+    /// none is found. --search-only runs one db-A* search and writes its δ-bounded trajectory.
     Plan {
         /// Problem file (dynobench YAML).
         #[arg(long)]
         problem: PathBuf,
-        /// Primitive library (.parquet, or dynoplan .msgpack/.bin).
+        /// Primitive library (.parquet, or dynoplan .msgpack/.bin); default: a 2000-primitive
+        /// rollout library generated once into data/primitives/.
         #[arg(long)]
-        primitives: PathBuf,
-        /// Use only the first N primitives of the library (it is in coverage order).
+        primitives: Option<PathBuf>,
+        /// Planner config (TOML, see configs/planner/); default: the robot's built-in one.
+        #[arg(long)]
+        config: Option<PathBuf>,
+        /// Primitives in the first iteration, n₀ (overrides the config).
         #[arg(long, value_name = "N")]
         num_primitives: Option<usize>,
-        /// Stop after db-A*: write the δ-bounded trajectory, do not optimize it.
+        /// Run one db-A* search only (no optimization, no loop).
         #[arg(long)]
         search_only: bool,
-        /// Discontinuity bound δ (robot distance).
-        #[arg(long, default_value_t = 0.5)]
-        delta: f64,
-        /// Wall-time limit (s).
-        #[arg(long, default_value_t = 10.0)]
-        time_limit: f64,
-        /// Most applicable primitives tried per expansion (a random subset).
-        #[arg(long, value_name = "N", default_value_t = dbtrain::search::SearchParams::default().max_candidates)]
-        max_candidates: usize,
-        /// Weight w of the heuristic (f = g + w·h); 1 = plain A*.
-        #[arg(long, value_name = "W", default_value_t = dbtrain::search::SearchParams::default().heuristic_weight)]
-        weight: f64,
-        /// Most new nodes one expansion may add (the branching cap).
-        #[arg(long, value_name = "N", default_value_t = dbtrain::search::SearchParams::default().max_new_nodes)]
-        branching: usize,
+        /// Discontinuity bound δ₀ (overrides the config; default 0.5).
+        #[arg(long, value_name = "D")]
+        delta: Option<f64>,
+        /// Wall-time limit in seconds (overrides the config; default 10).
+        #[arg(long, value_name = "S")]
+        time_limit: Option<f64>,
+        /// Most applicable primitives tried per expansion (overrides the config; default 10).
+        #[arg(long, value_name = "N")]
+        max_candidates: Option<usize>,
+        /// Weight w of the search heuristic, f = g + w·h (overrides the config; default 1).
+        #[arg(long, value_name = "W")]
+        weight: Option<f64>,
         /// Seed of every random choice.
         #[arg(long, default_value_t = 0)]
         seed: u64,
@@ -156,24 +157,24 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
         Command::Plan {
             problem,
             primitives,
+            config,
             num_primitives,
             search_only,
             delta,
             time_limit,
-            branching,
-            weight,
             max_candidates,
+            weight,
             seed,
             out,
         } => {
             let found = dbtrain::commands::plan(&dbtrain::commands::PlanArgs {
                 search_only,
                 problem: &problem,
-                primitives: &primitives,
+                primitives: primitives.as_deref(),
+                config: config.as_deref(),
                 num_primitives,
                 delta,
                 time_limit_s: time_limit,
-                max_new_nodes: branching,
                 heuristic_weight: weight,
                 max_candidates,
                 seed,

@@ -77,6 +77,21 @@ impl Primitive {
         self.len() as f64 * dt
     }
 
+    /// The same primitive with its states recomputed by rolling its actions out from its start, so
+    /// that it satisfies `step` exactly (for pieces cut from optimized trajectories).
+    pub fn rolled_out(mut self, robot: &dyn Robot) -> Primitive {
+        let nx = self.nx;
+        for k in 0..self.len() {
+            let (done, rest) = self.states.split_at_mut((k + 1) * nx);
+            robot.step(
+                &done[k * nx..],
+                &self.actions[k * self.nu..(k + 1) * self.nu],
+                &mut rest[..nx],
+            );
+        }
+        self
+    }
+
     /// The largest deviation |step(s_k, u_k) − s_{k+1}| over components (angles on the circle):
     /// 0 up to rounding for a valid primitive.
     pub fn dynamics_error(&self, robot: &dyn Robot) -> f64 {

@@ -1,0 +1,289 @@
+//! kMP-db-A* (Algorithm 1 of the paper): repeated db-A* searches with a growing primitive set and a
+//! shrinking δ, each result repaired by trajectory optimization, every feasible improvement
+//! reported (anytime) and mined for new primitives.
+//!
+//! The planner sees primitives only through `PrimitiveSource` — the baseline library now, the
+//! diffusion sampler later — so it never knows where they come from.
+
+use std::path::Path;
+use std::time::Instant;
+
+use serde::{Deserialize, Serialize};
+
+use crate::check::{CheckOptions, check_trajectory};
+use crate::error::{InputError, read_text};
+use crate::primitive::{Primitive, PrimitiveLibrary, cut_into_pieces};
+use crate::problem::{AnytimeSolution, Problem};
+use crate::search::{SearchParams, SearchStats, primitive_index, search};
+use crate::seed::rng_for;
+use crate::trajopt::{TrajoptParams, optimize};
+
+/// Where the planner's primitives come from: "give me the primitives for iteration i".
+pub trait PrimitiveSource {
+    /// The primitives to search with in iteration `iteration`: at most `count` of them.
+    fn primitives(&mut self, iteration: usize, count: usize) -> Vec<Primitive>;
+}
+
+/// The baseline: a prefix of a library in coverage order (n_i primitives in iteration i).
+pub struct LibrarySource {
+    library: PrimitiveLibrary,
+}
+
+impl LibrarySource {
+    /// A source over `library`.
+    pub fn new(library: PrimitiveLibrary) -> Self {
+        LibrarySource { library }
+    }
+}
+
+impl PrimitiveSource for LibrarySource {
+    fn primitives(&mut self, _iteration: usize, count: usize) -> Vec<Primitive> {
+        self.library.prefix(count).primitives
+    }
+}
+
+/// Parameters of the loop; per-robot defaults live in `configs/planner/<robot>.toml`.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct PlannerParams {
+    /// Primitives in the first iteration, n₀.
+    pub primitives: usize,
+    /// Growth of the primitive count per iteration: n_i = n₀·rate^i.
+    pub primitives_rate: f64,
+    /// Discontinuity bound of the first iteration, δ₀.
+    pub delta: f64,
+    /// δ_{i+1} = δ_i·delta_factor after a search that found a path (kept when it found none).
+    pub delta_factor: f64,
+    /// δ never drops below this.
+    pub delta_min: f64,
+    /// Wall-time limit of the whole loop (s).
+    pub time_limit_s: f64,
+    /// Stop at the first feasible solution.
+    pub stop_after_first: bool,
+    /// Most applicable primitives tried per expansion.
+    pub max_candidates: usize,
+    /// Weight of the search heuristic (1 = A*).
+    pub heuristic_weight: f64,
+    /// Pieces cut from each solution for reuse: lengths in steps (inclusive).
+    pub extracted_steps: (usize, usize),
+    /// The search prunes at c_max·(1 + slack): its δ-bounded costs run above what the optimizer
+    /// makes of them, so pruning at c_max itself would stop improvement after the first solution.
+    pub c_max_slack: f64,
+}
+
+impl Default for PlannerParams {
+    fn default() -> Self {
+        PlannerParams {
+            primitives: 200,
+            primitives_rate: 1.5,
+            delta: 0.5,
+            delta_factor: 0.9,
+            delta_min: 0.1,
+            time_limit_s: 10.0,
+            stop_after_first: false,
+            max_candidates: SearchParams::default().max_candidates,
+            heuristic_weight: 1.0,
+            extracted_steps: (5, 20),
+            c_max_slack: 0.5,
+        }
+    }
+}
+
+impl PlannerParams {
+    /// Reads a planner config (TOML); missing fields take the defaults.
+    pub fn load(path: &Path) -> Result<PlannerParams, InputError> {
+        let text = read_text(path)?;
+        let params: PlannerParams = toml::from_str(&text).map_err(|e| InputError::Syntax {
+            file: path.display().to_string(),
+            message: e.to_string(),
+        })?;
+        params.validate(&path.display().to_string())?;
+        Ok(params)
+    }
+
+    /// Checks the ranges; the error names `file` and the field.
+    pub fn validate(&self, file: &str) -> Result<(), InputError> {
+        let bad = |field: &str, message: &str| Err(InputError::field(file, field, message));
+        if self.primitives == 0 {
+            return bad("primitives", "must be at least 1");
+        }
+        if !(self.primitives_rate >= 1.0 && self.primitives_rate.is_finite()) {
+            return bad("primitives_rate", "must be a number ≥ 1");
+        }
+        if !(self.delta > 0.0 && self.delta.is_finite()) {
+            return bad("delta", "must be a positive number");
+        }
+        if !(self.delta_factor > 0.0 && self.delta_factor <= 1.0) {
+            return bad("delta_factor", "must be in (0, 1]");
+        }
+        if !(self.time_limit_s >= 0.0 && self.time_limit_s.is_finite()) {
+            return bad("time_limit_s", "must be a number of seconds ≥ 0");
+        }
+        if !(self.heuristic_weight >= 1.0 && self.heuristic_weight.is_finite()) {
+            return bad("heuristic_weight", "must be a number ≥ 1");
+        }
+        if !(self.c_max_slack >= 0.0 && self.c_max_slack.is_finite()) {
+            return bad("c_max_slack", "must be a number ≥ 0");
+        }
+        if self.extracted_steps.0 == 0 || self.extracted_steps.0 > self.extracted_steps.1 {
+            return bad("extracted_steps", "must be [min, max] with 1 ≤ min ≤ max");
+        }
+        Ok(())
+    }
+}
+
+/// One iteration of the loop, for the log.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct IterationReport {
+    /// Iteration index i.
+    pub iteration: usize,
+    /// Primitives searched with (source plus extracted).
+    pub primitives: usize,
+    /// δ_i.
+    pub delta: f64,
+    /// Search counters.
+    pub search: SearchStats,
+    /// Optimizer time (s), 0 when the search found nothing.
+    pub optimizer_s: f64,
+    /// Cost of the feasible solution this iteration produced, if any.
+    pub cost: Option<f64>,
+}
+
+/// What the loop returns.
+#[derive(Debug, Clone, PartialEq)]
+pub struct PlanOutcome {
+    /// Every reported solution, in the order found (costs strictly decreasing); all pass `check`.
+    pub solutions: Vec<AnytimeSolution>,
+    /// One entry per iteration.
+    pub iterations: Vec<IterationReport>,
+    /// Wall time of the loop (s).
+    pub time_s: f64,
+}
+
+/// Runs kMP-db-A* on `problem` with primitives from `source`, seeded by `seed`.
+pub fn plan(
+    problem: &Problem,
+    source: &mut dyn PrimitiveSource,
+    params: &PlannerParams,
+    seed: u64,
+) -> PlanOutcome {
+    let clock = Instant::now();
+    let robot = problem.robot.as_ref();
+    let world = problem.world();
+    let mut outcome = PlanOutcome {
+        solutions: Vec::new(),
+        iterations: Vec::new(),
+        time_s: 0.0,
+    };
+    let mut extracted: Vec<Primitive> = Vec::new();
+    let mut rng = rng_for(seed, 0);
+    let (mut delta, mut c_max) = (params.delta, f64::INFINITY);
+    let mut iteration = 0;
+    loop {
+        let left = params.time_limit_s - clock.elapsed().as_secs_f64();
+        if left <= 0.0 {
+            break;
+        }
+        let count = (params.primitives as f64 * params.primitives_rate.powi(iteration as i32))
+            .min(1e9) as usize;
+        let mut primitives = source.primitives(iteration, count);
+        primitives.extend(extracted.iter().cloned());
+        let library = PrimitiveLibrary {
+            robot: robot.name().to_string(),
+            primitives,
+        };
+        let index = primitive_index(problem, &library);
+        let search_params = SearchParams {
+            delta,
+            c_max: c_max * (1.0 + params.c_max_slack),
+            time_limit_s: left,
+            max_candidates: params.max_candidates,
+            heuristic_weight: params.heuristic_weight,
+            ..Default::default()
+        };
+        let found = search(problem, &world, &library, &index, &search_params, &mut rng);
+        let mut report = IterationReport {
+            iteration,
+            primitives: library.len(),
+            delta,
+            search: found.stats,
+            optimizer_s: 0.0,
+            cost: None,
+        };
+        if let Some(path) = found.solution {
+            let trajopt = TrajoptParams {
+                time_limit_s: (params.time_limit_s - clock.elapsed().as_secs_f64()).max(0.0),
+                ..Default::default()
+            };
+            let result = optimize(problem, &world, &path.states, &path.actions, true, &trajopt);
+            report.optimizer_s = result.qp.total_s;
+            let check = check_trajectory(
+                problem,
+                &world,
+                &result.states,
+                &result.actions,
+                &CheckOptions::default(),
+            );
+            if check.feasible && check.cost < c_max {
+                c_max = check.cost;
+                report.cost = Some(check.cost);
+                outcome.solutions.push(AnytimeSolution {
+                    time_s: clock.elapsed().as_secs_f64(),
+                    cost: check.cost,
+                    delta: Some(delta),
+                    states: result.states.clone(),
+                    actions: result.actions.clone(),
+                });
+            }
+            // The search succeeded: the next one asks for smaller jumps, which the optimizer finds
+            // easier to repair (and, after a repair, cheaper to improve on).
+            delta = (delta * params.delta_factor).max(params.delta_min);
+            if check.feasible {
+                extracted.extend(extract_primitives(
+                    problem,
+                    &result.states,
+                    &result.actions,
+                    params,
+                    &mut rng,
+                ));
+            }
+        }
+        outcome.iterations.push(report);
+        iteration += 1;
+        if params.stop_after_first && !outcome.solutions.is_empty() {
+            break;
+        }
+    }
+    outcome.time_s = clock.elapsed().as_secs_f64();
+    outcome
+}
+
+/// Cuts a feasible trajectory into canonical pieces whose states are re-rolled from their actions,
+/// so each satisfies `step` exactly.
+fn extract_primitives(
+    problem: &Problem,
+    states: &[Vec<f64>],
+    actions: &[Vec<f64>],
+    params: &PlannerParams,
+    rng: &mut impl rand::Rng,
+) -> Vec<Primitive> {
+    let robot = problem.robot.as_ref();
+    let (lo, hi) = params.extracted_steps;
+    cut_into_pieces(robot, &states.concat(), &actions.concat(), lo, hi, rng)
+        .into_iter()
+        .map(|p| p.rolled_out(robot))
+        .collect()
+}
+
+/// The planner defaults of `robot` from its embedded `configs/planner/<robot>.toml`.
+pub fn default_params(robot: &str) -> PlannerParams {
+    let text = match robot {
+        "unicycle1_v0" => include_str!("../configs/planner/unicycle1_v0.toml"),
+        "unicycle1_v1" => include_str!("../configs/planner/unicycle1_v1.toml"),
+        "unicycle1_v2" => include_str!("../configs/planner/unicycle1_v2.toml"),
+        "unicycle2_v0" => include_str!("../configs/planner/unicycle2_v0.toml"),
+        "car1_v0" => include_str!("../configs/planner/car1_v0.toml"),
+        _ => return PlannerParams::default(),
+    };
+    toml::from_str(text).unwrap_or_default()
+}

@@ -1,0 +1,192 @@
+//! The kMP-db-A* loop as `dbtrain plan` runs it: feasible solutions on every canonical problem,
+//! an honest anytime list, and clear results for degenerate inputs.
+
+mod common;
+
+use common::{CANONICAL, dbtrain, library_path, problem_path, scratch};
+use dbtrain::check::{CheckOptions, check_trajectory};
+use dbtrain::planner::{LibrarySource, PlannerParams, default_params, plan};
+use dbtrain::primitive::load_library;
+use dbtrain::problem::{Problem, Solution};
+
+fn run(
+    problem: &Problem,
+    robot: &str,
+    params: &PlannerParams,
+    seed: u64,
+) -> dbtrain::planner::PlanOutcome {
+    let library = load_library(&library_path(robot), problem.robot.as_ref()).unwrap();
+    plan(problem, &mut LibrarySource::new(library), params, seed)
+}
+
+#[test]
+fn every_canonical_problem_is_solved_with_three_seeds_within_ten_seconds() {
+    for (robot, instance) in CANONICAL {
+        let problem = Problem::load(&problem_path(robot, instance)).unwrap();
+        let params = PlannerParams {
+            time_limit_s: 10.0,
+            stop_after_first: true,
+            ..default_params(robot)
+        };
+        for seed in 0..3 {
+            let outcome = run(&problem, robot, &params, seed);
+            let first = outcome
+                .solutions
+                .first()
+                .unwrap_or_else(|| panic!("{robot}/{instance} seed {seed}: no solution"));
+            assert!(first.time_s <= 10.0 + 1.0);
+            let report = check_trajectory(
+                &problem,
+                &problem.world(),
+                &first.states,
+                &first.actions,
+                &CheckOptions::default(),
+            );
+            assert!(
+                report.feasible,
+                "{robot}/{instance} seed {seed}: {}",
+                report.summary()
+            );
+            assert!((report.cost - first.cost).abs() < 1e-9);
+        }
+    }
+}
+
+#[test]
+fn the_anytime_list_improves_and_every_entry_is_feasible() {
+    let problem = Problem::load(&problem_path("unicycle1_v0", "parallelpark_0")).unwrap();
+    let params = PlannerParams {
+        time_limit_s: 3.0,
+        ..default_params("unicycle1_v0")
+    };
+    let outcome = run(&problem, "unicycle1_v0", &params, 0);
+    assert!(!outcome.solutions.is_empty());
+    for pair in outcome.solutions.windows(2) {
+        assert!(pair[1].cost < pair[0].cost && pair[1].time_s >= pair[0].time_s);
+    }
+    for s in &outcome.solutions {
+        assert!(
+            check_trajectory(
+                &problem,
+                &problem.world(),
+                &s.states,
+                &s.actions,
+                &CheckOptions::default()
+            )
+            .feasible
+        );
+    }
+    assert!(
+        outcome.time_s <= 3.0 + 2.0,
+        "stops near its limit ({} s)",
+        outcome.time_s
+    );
+}
+
+#[test]
+fn start_equal_to_goal_is_solved_at_once() {
+    let text = "environment: {min: [0, 0], max: [3, 3], obstacles: []}\nrobots:\n  - {type: unicycle1_v0, start: [1, 1, 0], goal: [1, 1, 0]}\n";
+    let problem = Problem::from_yaml(text, "same.yaml").unwrap();
+    let params = PlannerParams {
+        time_limit_s: 1.0,
+        stop_after_first: true,
+        ..default_params("unicycle1_v0")
+    };
+    let outcome = run(&problem, "unicycle1_v0", &params, 0);
+    let first = &outcome.solutions[0];
+    assert_eq!(first.cost, 0.0);
+    assert_eq!(first.states.len(), 1);
+}
+
+#[test]
+fn an_unreachable_goal_and_a_zero_time_limit_give_no_solution() {
+    let text = "environment:\n  min: [0, 0]\n  max: [6, 6]\n  obstacles:\n    - {type: box, center: [4, 2.8], size: [2, 0.2]}\n    - {type: box, center: [4, 5.2], size: [2, 0.2]}\n    - {type: box, center: [2.9, 4], size: [0.2, 2.6]}\n    - {type: box, center: [5.1, 4], size: [0.2, 2.6]}\nrobots:\n  - {type: unicycle1_v0, start: [1, 1, 0], goal: [4, 4, 0]}\n";
+    let problem = Problem::from_yaml(text, "enclosed.yaml").unwrap();
+    let params = PlannerParams {
+        time_limit_s: 1.0,
+        ..default_params("unicycle1_v0")
+    };
+    assert!(
+        run(&problem, "unicycle1_v0", &params, 0)
+            .solutions
+            .is_empty()
+    );
+    let kink = Problem::load(&problem_path("unicycle1_v0", "kink_0")).unwrap();
+    let zero = PlannerParams {
+        time_limit_s: 0.0,
+        ..default_params("unicycle1_v0")
+    };
+    let outcome = run(&kink, "unicycle1_v0", &zero, 0);
+    assert!(outcome.solutions.is_empty() && outcome.iterations.is_empty());
+}
+
+#[test]
+fn plan_command_writes_the_anytime_list_and_refuses_bad_configs() {
+    let dir = scratch("plan-loop");
+    let p = problem_path("unicycle1_v0", "parallelpark_0");
+    let lib = library_path("unicycle1_v0");
+    let out = dir.join("sol.yaml");
+    let (p, lib, out_s) = (
+        p.to_str().unwrap(),
+        lib.to_str().unwrap(),
+        out.to_str().unwrap(),
+    );
+    let output = dbtrain(&[
+        "plan",
+        "--problem",
+        p,
+        "--primitives",
+        lib,
+        "--time-limit",
+        "2",
+        "--out",
+        out_s,
+    ]);
+    assert!(
+        output.status.success(),
+        "{}",
+        String::from_utf8_lossy(&output.stderr)
+    );
+    let problem = Problem::load(std::path::Path::new(p)).unwrap();
+    let solution = Solution::load(&out, problem.robot.as_ref()).unwrap();
+    assert!(!solution.solutions.is_empty());
+    assert_eq!(solution.cost, solution.solutions.last().map(|s| s.cost));
+    assert_eq!(
+        dbtrain(&["check", "--problem", p, "--solution", out_s])
+            .status
+            .code(),
+        Some(0)
+    );
+    // A config with a bad field is refused with its name; so is a negative time limit.
+    let config = dir.join("bad.toml");
+    std::fs::write(&config, "delta = -1.0\n").unwrap();
+    let output = dbtrain(&[
+        "plan",
+        "--problem",
+        p,
+        "--primitives",
+        lib,
+        "--config",
+        config.to_str().unwrap(),
+        "--out",
+        out_s,
+    ]);
+    let text = String::from_utf8_lossy(&output.stderr);
+    assert_eq!(output.status.code(), Some(2));
+    assert!(
+        text.contains("bad.toml") && text.contains("delta") && !text.contains("panicked"),
+        "{text}"
+    );
+    let output = dbtrain(&[
+        "plan",
+        "--problem",
+        p,
+        "--primitives",
+        lib,
+        "--time-limit=-1",
+        "--out",
+        out_s,
+    ]);
+    assert_eq!(output.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&output.stderr).contains("time_limit_s"));
+}
