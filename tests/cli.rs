@@ -43,39 +43,6 @@ fn commands_not_built_yet_say_so_and_fail() {
 }
 
 #[test]
-fn plan_writes_a_solution_that_check_accepts() {
-    let dir = scratch("plan");
-    let (p, lib) = (
-        problem_path("unicycle2_v0", "kink_0"),
-        common::library_path("unicycle2_v0"),
-    );
-    let out = dir.join("sol.yaml");
-    let (p, lib, out) = (
-        p.to_str().unwrap(),
-        lib.to_str().unwrap(),
-        out.to_str().unwrap(),
-    );
-    let output = dbtrain(&["plan", "--problem", p, "--primitives", lib, "--out", out]);
-    assert!(output.status.success(), "{}", stderr(&output));
-    let check = dbtrain(&["check", "--problem", p, "--solution", out]);
-    assert_eq!(
-        check.status.code(),
-        Some(0),
-        "{}",
-        String::from_utf8_lossy(&check.stdout)
-    );
-    let solution = Solution::load(
-        std::path::Path::new(out),
-        Problem::load(std::path::Path::new(p))
-            .unwrap()
-            .robot
-            .as_ref(),
-    )
-    .unwrap();
-    assert_eq!(solution.feasible, Some(true));
-}
-
-#[test]
 fn check_accepts_every_reference_solution() {
     for (robot, instance) in CANONICAL {
         let (p, s) = (

@@ -190,3 +190,18 @@ fn plan_command_writes_the_anytime_list_and_refuses_bad_configs() {
     assert_eq!(output.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&output.stderr).contains("time_limit_s"));
 }
+
+#[test]
+fn the_embedded_per_robot_configs_parse_and_differ_by_robot() {
+    assert_eq!(default_params("unicycle1_v0").primitives, 100);
+    assert_eq!(default_params("unicycle2_v0").primitives, 200);
+    assert_eq!(default_params("car1_v0").primitives, 400);
+    for robot in dbtrain::robot::robot_names() {
+        let file = common::repo(&format!("configs/planner/{robot}.toml"));
+        assert_eq!(
+            PlannerParams::load(&file).unwrap(),
+            default_params(robot),
+            "{robot}"
+        );
+    }
+}

@@ -1,0 +1,84 @@
+//! kMP-db-A* benchmark on the nine canonical problems (issue 4's table): per problem, 10 seeds with
+//! a 10 s limit each; success rate, and medians [min, max] of the time to the first solution, the
+//! first cost, the best cost at the limit, and the optimizer time. A trial without a solution
+//! counts as failed (time = limit) and is never dropped.
+//!
+//! Run with `cargo bench --bench planner` (≈ 15 min). Library: 2000 rollout primitives, seed 0
+//! (what `dbtrain plan` generates by default); planner settings: `configs/planner/<robot>.toml`.
+
+use dbtrain::planner::{LibrarySource, default_params, plan};
+use dbtrain::primitive::{RolloutConfig, rollout_library};
+use dbtrain::problem::Problem;
+
+#[path = "../tests/common/mod.rs"]
+mod common;
+
+/// "median [min, max]" of a sample, or "—" when it is empty.
+fn summary(mut v: Vec<f64>, digits: usize) -> String {
+    if v.is_empty() {
+        return "—".to_string();
+    }
+    v.sort_by(f64::total_cmp);
+    let n = v.len();
+    let median = if n % 2 == 1 {
+        v[n / 2]
+    } else {
+        0.5 * (v[n / 2 - 1] + v[n / 2])
+    };
+    format!(
+        "{median:.digits$} [{:.digits$}, {:.digits$}]",
+        v[0],
+        v[n - 1]
+    )
+}
+
+fn main() {
+    let seeds = 10u64;
+    println!(
+        "| problem | success | time to first solution (s) | first cost (s) | best cost at limit (s) | optimizer time (s) |"
+    );
+    println!("|---|---|---|---|---|---|");
+    for (robot, instance) in common::CANONICAL {
+        let problem = Problem::load(&common::problem_path(robot, instance)).expect("problem");
+        let config = RolloutConfig {
+            count: 2000,
+            seed: 0,
+            ..Default::default()
+        };
+        let library = rollout_library(problem.robot.as_ref(), &config, false);
+        let params = default_params(robot);
+        let (mut first_t, mut first_c, mut best_c, mut opt_t, mut solved) =
+            (vec![], vec![], vec![], vec![], 0);
+        for seed in 0..seeds {
+            let outcome = plan(
+                &problem,
+                &mut LibrarySource::new(library.clone()),
+                &params,
+                seed,
+            );
+            opt_t.push(
+                outcome
+                    .iterations
+                    .iter()
+                    .map(|it| it.optimizer_s)
+                    .sum::<f64>(),
+            );
+            match (outcome.solutions.first(), outcome.solutions.last()) {
+                (Some(first), Some(best)) => {
+                    solved += 1;
+                    first_t.push(first.time_s);
+                    first_c.push(first.cost);
+                    best_c.push(best.cost);
+                }
+                _ => first_t.push(params.time_limit_s),
+            }
+        }
+        println!(
+            "| {robot}/{instance} | {solved}/{seeds} | {} | {} | {} | {} |",
+            summary(first_t, 2),
+            summary(first_c, 1),
+            summary(best_c, 1),
+            summary(opt_t, 2)
+        );
+    }
+}
