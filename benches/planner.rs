@@ -14,22 +14,12 @@ use dbtrain::problem::Problem;
 mod common;
 
 /// "median [min, max]" of a sample, or "—" when it is empty.
-fn summary(mut v: Vec<f64>, digits: usize) -> String {
+fn summary(v: Vec<f64>, digits: usize) -> String {
     if v.is_empty() {
         return "—".to_string();
     }
-    v.sort_by(f64::total_cmp);
-    let n = v.len();
-    let median = if n % 2 == 1 {
-        v[n / 2]
-    } else {
-        0.5 * (v[n / 2 - 1] + v[n / 2])
-    };
-    format!(
-        "{median:.digits$} [{:.digits$}, {:.digits$}]",
-        v[0],
-        v[n - 1]
-    )
+    let (median, lo, hi) = common::median_min_max(v);
+    format!("{median:.digits$} [{lo:.digits$}, {hi:.digits$}]")
 }
 
 fn main() {

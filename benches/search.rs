@@ -17,18 +17,6 @@ use dbtrain::seed::rng_for;
 #[path = "../tests/common/mod.rs"]
 mod common;
 
-/// Median, min and max of a non-empty sample.
-fn median_spread(mut v: Vec<f64>) -> (f64, f64, f64) {
-    v.sort_by(f64::total_cmp);
-    let n = v.len();
-    let median = if n % 2 == 1 {
-        v[n / 2]
-    } else {
-        0.5 * (v[n / 2 - 1] + v[n / 2])
-    };
-    (median, v[0], v[n - 1])
-}
-
 /// DESIGN.md's initial library size n₀ per robot.
 fn design_n0(robot: &str) -> usize {
     match robot {
@@ -83,12 +71,12 @@ fn main() {
                     None => times.push(limit),
                 }
             }
-            let (t, t_lo, t_hi) = median_spread(times);
-            let (r, r_lo, r_hi) = median_spread(rates);
+            let (t, t_lo, t_hi) = common::median_min_max(times);
+            let (r, r_lo, r_hi) = common::median_min_max(rates);
             let cost = if costs.is_empty() {
                 "—".to_string()
             } else {
-                let (c, c_lo, c_hi) = median_spread(costs);
+                let (c, c_lo, c_hi) = common::median_min_max(costs);
                 format!("{c:.1} [{c_lo:.1}, {c_hi:.1}]")
             };
             let tried = if max_candidates == usize::MAX {
