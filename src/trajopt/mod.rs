@@ -41,6 +41,8 @@ pub struct TrajoptParams {
     pub initial_time_scale: f64,
     /// Stop when the largest constraint violation and the last step are below this.
     pub tolerance: f64,
+    /// The same for the free-time phase, which the fixed-time phase refines.
+    pub free_time_tolerance: f64,
     /// Wall-time limit for one call (s).
     pub time_limit_s: f64,
 }
@@ -58,6 +60,7 @@ impl Default for TrajoptParams {
             time_scale_bounds: (0.3, 4.0),
             initial_time_scale: 1.0,
             tolerance: 1e-7,
+            free_time_tolerance: 1e-3,
             time_limit_s: 5.0,
         }
     }
@@ -205,10 +208,17 @@ fn sqp(
             .map(|(a, b)| (a - b).abs())
             .fold((candidate.s - t.s).abs(), f64::max);
         if value <= current + 1e-12 {
-            let settled = current - value <= 1e-6 * current.abs().max(1.0) || step <= 1e-4;
+            let settled = current - value <= 1e-3 * current.abs().max(1.0) || step <= 1e-4;
             *t = candidate;
             current = value;
-            if violation <= params.tolerance && settled {
+            // The free-time phase only has to get close: the fixed-time phase that follows
+            // (after resampling) makes the dynamics exact.
+            let tolerance = if free_time {
+                params.free_time_tolerance
+            } else {
+                params.tolerance
+            };
+            if violation <= tolerance && settled {
                 return (iterations, true);
             }
             radius = (radius * 2.0).min(params.trust_region * 4.0);
