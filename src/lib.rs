@@ -3,9 +3,11 @@
 //! models generate for each problem.
 //!
 //! Modules follow the pipeline of DESIGN.md: `robot` (models), `problem` (problem and solution
-//! files, collision world), `check` (the feasibility judge), `render` (pictures).
+//! files, collision world, random instances), `check` (the feasibility judge), `render`
+//! (pictures); `commands` and `cli_instances` hold the work of the CLI commands.
 
 pub mod check;
+pub mod cli_instances;
 pub mod commands;
 pub mod error;
 pub mod planner;

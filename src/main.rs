@@ -98,8 +98,41 @@ enum Command {
         #[arg(long, default_value_t = 0)]
         seed: u64,
     },
-    /// Generate random problem instances. [not built yet]
-    Instances(Pending),
+    /// Generate random problem instances (paper §V.A) as DIR/0000.yaml, DIR/0001.yaml, …: a W×H
+    /// map from (0, 0), axis-aligned boxes at random positions until the exact union density
+    /// reaches a random target (within +0.01), a start and a goal that are collision-free, at
+    /// least --min-separation apart and joined by a path for the robot's width. Each file is a
+    /// dynobench problem plus a `generation:` map (seed, index, size, density). Instance i
+    /// depends only on --seed, i and the ranges; files already there with the same ones are kept.
+    Instances {
+        /// Robot type, e.g. unicycle1_v0.
+        #[arg(long)]
+        robot: String,
+        /// Number of instances (indices 0..N).
+        #[arg(long, value_name = "N")]
+        count: usize,
+        /// Output folder (created if missing).
+        #[arg(long, value_name = "DIR")]
+        out: PathBuf,
+        /// Seed of every random choice.
+        #[arg(long, default_value_t = 0)]
+        seed: u64,
+        /// Map width range in m, uniform per instance [default: 5,10].
+        #[arg(long, value_name = "A,B", value_parser = range)]
+        width_range: Option<[f64; 2]>,
+        /// Map height range in m [default: 5,10].
+        #[arg(long, value_name = "A,B", value_parser = range)]
+        height_range: Option<[f64; 2]>,
+        /// Target obstacle density range, union area / map area, below 0.9 [default: 0.1,0.4].
+        #[arg(long, value_name = "A,B", value_parser = range)]
+        density_range: Option<[f64; 2]>,
+        /// Obstacle side length range in m, per side [default: 0.3,1.5].
+        #[arg(long, value_name = "A,B", value_parser = range)]
+        obstacle_size_range: Option<[f64; 2]>,
+        /// Smallest start–goal distance in m [default: half the smaller side of each map].
+        #[arg(long, value_name = "M")]
+        min_separation: Option<f64>,
+    },
     /// Solve random instances and cut the solutions into a Parquet training dataset. [not built yet]
     Dataset(Pending),
     /// Train the per-length conditioned diffusion models. [not built yet]
@@ -123,6 +156,19 @@ enum Command {
         #[arg(long, default_value_t = 800)]
         width: u32,
     },
+}
+
+/// Parses a range `A,B` of two numbers.
+fn range(text: &str) -> Result<[f64; 2], String> {
+    let parts: Vec<&str> = text.split(',').map(str::trim).collect();
+    let [a, b] = parts.as_slice() else {
+        return Err(format!("expected two numbers A,B, got '{text}'"));
+    };
+    let number = |s: &str| {
+        s.parse::<f64>()
+            .map_err(|_| format!("'{s}' is not a number (expected A,B)"))
+    };
+    Ok([number(a)?, number(b)?])
 }
 
 fn pending(name: &str, issue: u32) -> anyhow::Result<ExitCode> {
@@ -199,7 +245,30 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
             dbtrain::commands::primitives(&robot, count, seed, &out)?;
             Ok(ExitCode::SUCCESS)
         }
-        Command::Instances(_) => pending("instances", 5),
+        Command::Instances {
+            robot,
+            count,
+            out,
+            seed,
+            width_range,
+            height_range,
+            density_range,
+            obstacle_size_range,
+            min_separation,
+        } => {
+            dbtrain::cli_instances::run_instances(&dbtrain::cli_instances::InstancesArgs {
+                robot,
+                count,
+                out,
+                seed,
+                width_range,
+                height_range,
+                density_range,
+                obstacle_size_range,
+                min_separation,
+            })?;
+            Ok(ExitCode::SUCCESS)
+        }
         Command::Dataset(_) => pending("dataset", 5),
         Command::Train(_) => pending("train", 6),
         Command::Tune(_) => pending("tune", 7),

@@ -2,6 +2,7 @@
 //! the collision world built from the obstacles.
 
 mod collision;
+mod instances;
 mod solution;
 
 use std::path::Path;
@@ -10,6 +11,9 @@ use std::sync::Arc;
 use serde::{Deserialize, Serialize};
 
 pub use collision::{CollisionWorld, SignedDistance};
+pub use instances::{
+    GenerationInfo, Instance, InstanceError, InstanceParams, generate_instance, union_area,
+};
 pub use solution::{AnytimeSolution, Solution};
 
 use crate::error::{InputError, read_text};
