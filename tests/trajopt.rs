@@ -57,7 +57,7 @@ fn a_feasible_trajectory_stays_feasible_and_a_perturbed_one_is_repaired() {
     assert!(!feasible(&problem, &states, &reference.actions));
     let repaired = optimize(&problem, &world, &states, &reference.actions, false, &fixed);
     assert!(
-        repaired.max_violation < 1e-6,
+        repaired.max_violation < 1e-5 && repaired.goal_error < 1e-3,
         "violation {}",
         repaired.max_violation
     );

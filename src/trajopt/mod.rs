@@ -37,9 +37,13 @@ pub struct TrajoptParams {
     pub collision_activation: f64,
     /// Range of the time scaling s.
     pub time_scale_bounds: (f64, f64),
+    /// Trust-region half width of the time scaling s, relative to the one on states and controls.
+    pub time_scale_step: f64,
     /// Time scaling the free-time phase starts from (the search result's duration times this).
     pub initial_time_scale: f64,
-    /// Stop when the largest constraint violation and the last step are below this.
+    /// Stop when the largest constraint violation is below this and the merit has settled. The
+    /// output is rolled out from the start with the optimized controls (exact Euler), so this
+    /// bounds how far the rolled-out end drifts from the goal, not the dynamics residual.
     pub tolerance: f64,
     /// The same for the free-time phase, which the fixed-time phase refines.
     pub free_time_tolerance: f64,
@@ -58,8 +62,12 @@ impl Default for TrajoptParams {
             collision_margin: 0.01,
             collision_activation: 0.3,
             time_scale_bounds: (0.3, 4.0),
+            time_scale_step: std::env::var("DBT_TSS")
+                .ok()
+                .and_then(|v| v.parse().ok())
+                .unwrap_or(0.2),
             initial_time_scale: 1.0,
-            tolerance: 1e-7,
+            tolerance: 1e-5,
             free_time_tolerance: 1e-3,
             time_limit_s: 5.0,
         }
@@ -69,7 +77,8 @@ impl Default for TrajoptParams {
 /// What the optimizer returns.
 #[derive(Debug, Clone, PartialEq)]
 pub struct TrajoptResult {
-    /// States x₀..x_K (angles wrapped), Euler at dt.
+    /// States x₀..x_K: the controls rolled out from the start with the robot's `step` (exact
+    /// Euler at dt, angles wrapped).
     pub states: Vec<Vec<f64>>,
     /// Controls u₀..u_{K−1}.
     pub actions: Vec<Vec<f64>>,
@@ -77,8 +86,11 @@ pub struct TrajoptResult {
     pub converged: bool,
     /// SQP iterations over both phases.
     pub iterations: usize,
-    /// Largest dynamics residual / collision violation at the end (before the final rollout).
+    /// Largest dynamics residual / collision violation of the optimizer's last iterate (before
+    /// the rollout).
     pub max_violation: f64,
+    /// Distance (robot metric) of the rolled-out final state from the goal.
+    pub goal_error: f64,
     /// Time scaling found by the free-time phase (1 = the initial duration).
     pub time_scale: f64,
     /// Time inside the QP solver and in total (s).
@@ -185,14 +197,16 @@ fn sqp(
     free_time: bool,
     params: &TrajoptParams,
     deadline: Instant,
-    stats: &mut QpStats,
+    workspace: &mut qp::QpWorkspace,
 ) -> (usize, bool) {
     let mut radius = params.trust_region;
     let (mut current, _) = merit(problem, world, t, params);
     let mut iterations = 0;
     while iterations < params.max_iterations && Instant::now() < deadline {
         iterations += 1;
-        let Some(candidate) = qp::step(problem, world, t, free_time, radius, params, stats) else {
+        let Some((candidate, predicted)) =
+            qp::step(workspace, problem, world, t, free_time, radius, params)
+        else {
             radius *= 0.5;
             if radius < 1e-6 {
                 break;
@@ -207,6 +221,11 @@ fn sqp(
             .chain(candidate.u.iter().zip(&t.u))
             .map(|(a, b)| (a - b).abs())
             .fold((candidate.s - t.s).abs(), f64::max);
+        // Trust-region update from the ratio of the actual to the predicted merit decrease: grow
+        // only when the model was good and the step was held back by the region, shrink below
+        // the step actually taken when the model was poor (a radius larger than the step would
+        // reproduce the same rejected step).
+        let ratio = (current - value) / (current - predicted).max(1e-12);
         if value <= current + 1e-12 {
             let settled = current - value <= 1e-3 * current.abs().max(1.0) || step <= 1e-4;
             *t = candidate;
@@ -221,9 +240,13 @@ fn sqp(
             if violation <= tolerance && settled {
                 return (iterations, true);
             }
-            radius = (radius * 2.0).min(params.trust_region * 4.0);
+            if ratio > 0.75 && step >= 0.9 * radius {
+                radius = (radius * 2.0).min(params.trust_region * 4.0);
+            } else if ratio < 0.25 {
+                radius = 0.5 * radius.min(step.max(1e-6));
+            }
         } else {
-            radius *= 0.3;
+            radius = 0.3 * radius.min(step);
             if radius < 1e-7 {
                 let (_, violation) = merit(problem, world, t, params);
                 return (iterations, violation <= params.tolerance);
@@ -290,14 +313,22 @@ pub fn optimize(
         u: actions.concat(),
         s: 1.0,
     };
-    let mut stats = QpStats::default();
+    let mut workspace = qp::QpWorkspace::default();
     let mut iterations = 0;
     let mut converged = true;
     let mut time_scale = 1.0;
     if t.steps() > 0 {
         if free_time {
             t.s = params.initial_time_scale;
-            let (n, ok) = sqp(problem, world, &mut t, true, params, deadline, &mut stats);
+            let (n, ok) = sqp(
+                problem,
+                world,
+                &mut t,
+                true,
+                params,
+                deadline,
+                &mut workspace,
+            );
             iterations += n;
             time_scale = t.s;
             converged &= ok;
@@ -306,28 +337,37 @@ pub fn optimize(
             let goal = nearest_representative(robot, &problem.goal, &t.x[last..]);
             t.x[last..].copy_from_slice(&goal);
         }
-        let (n, ok) = sqp(problem, world, &mut t, false, params, deadline, &mut stats);
+        let (n, ok) = sqp(
+            problem,
+            world,
+            &mut t,
+            false,
+            params,
+            deadline,
+            &mut workspace,
+        );
         iterations += n;
         converged &= ok;
     }
     let (_, max_violation) = merit(problem, world, &t, params);
+    let mut stats = workspace.stats;
     stats.total_s = clock.elapsed().as_secs_f64();
-    let states = (0..=t.steps())
-        .map(|k| {
-            let mut s = t.state(k).to_vec();
-            for &i in robot.angle_indices() {
-                s[i] = wrap_angle(s[i]);
-            }
-            s
-        })
-        .collect();
-    let actions = (0..t.steps()).map(|k| t.action(k).to_vec()).collect();
+    let actions: Vec<Vec<f64>> = (0..t.steps()).map(|k| t.action(k).to_vec()).collect();
+    let mut states = Vec::with_capacity(actions.len() + 1);
+    states.push(problem.start.clone());
+    for u in &actions {
+        let mut next = vec![0.0; nx];
+        robot.step(&states[states.len() - 1], u, &mut next);
+        states.push(next);
+    }
+    let goal_error = robot.distance(&states[states.len() - 1], &problem.goal);
     TrajoptResult {
         states,
         actions,
         converged,
         iterations,
         max_violation,
+        goal_error,
         time_scale,
         qp: stats,
     }

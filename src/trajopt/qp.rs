@@ -22,10 +22,24 @@ use crate::robot::{MAX_NX, MAX_PARTS};
 pub struct QpStats {
     /// QPs solved.
     pub solves: usize,
+    /// Solvers set up from scratch; the other solves updated the previous one in place.
+    pub setups: usize,
     /// Time inside Clarabel (s).
     pub solve_s: f64,
     /// Total time of the optimization (s).
     pub total_s: f64,
+}
+
+/// The Clarabel solver of the last QP, kept while the QP's shape stays the same: then only the
+/// values of A and b are replaced, which skips the setup (allocation, ordering, symbolic
+/// factorization) of a new solver.
+#[derive(Default)]
+pub(super) struct QpWorkspace {
+    solver: Option<DefaultSolver<f64>>,
+    /// Steps, free time, and the state index of each collision row: what fixes the pattern.
+    shape: (usize, bool, Vec<usize>),
+    /// Solves and time so far.
+    pub(super) stats: QpStats,
 }
 
 /// Rows of the constraint matrix under construction, as triplets.
@@ -45,15 +59,14 @@ impl Rows {
             b: Vec::new(),
         }
     }
-    /// Adds the row Σ coef·z[col] (= or ≤) rhs.
+    /// Adds the row Σ coef·z[col] (= or ≤) rhs. Zero coefficients are kept as structural
+    /// entries, so the sparsity pattern depends only on the problem's shape.
     fn push(&mut self, terms: &[(usize, f64)], rhs: f64) {
         let row = self.b.len();
         for &(col, coef) in terms {
-            if coef != 0.0 {
-                self.i.push(row);
-                self.j.push(col);
-                self.v.push(coef);
-            }
+            self.i.push(row);
+            self.j.push(col);
+            self.v.push(coef);
         }
         self.b.push(rhs);
     }
@@ -62,16 +75,28 @@ impl Rows {
     }
 }
 
-/// Solves the QP around `t` with trust-region half width `radius`; None if Clarabel fails.
-pub(super) fn step(
+/// The QP linearized around a trajectory, in Clarabel's form: min ½zᵀPz + qᵀz subject to
+/// A z + slack = b, the first `n_eq` rows equalities, the other `n_le` rows A z ≤ b.
+pub(super) struct Qp {
+    pub(super) p: CscMatrix<f64>,
+    pub(super) q: Vec<f64>,
+    pub(super) a: CscMatrix<f64>,
+    pub(super) b: Vec<f64>,
+    pub(super) n_eq: usize,
+    pub(super) n_le: usize,
+    /// Steps, free time, and the state index of each collision row: what fixes the pattern.
+    shape: (usize, bool, Vec<usize>),
+}
+
+/// Builds the QP around `t` with trust-region half width `radius`.
+pub(super) fn build(
     problem: &Problem,
     world: &CollisionWorld,
     t: &Trajectory,
     free_time: bool,
     radius: f64,
     params: &TrajoptParams,
-    stats: &mut QpStats,
-) -> Option<Trajectory> {
+) -> Qp {
     let robot = problem.robot.as_ref();
     let (nx, nu, dt) = (robot.nx(), robot.nu(), robot.dt());
     let steps = t.steps();
@@ -166,8 +191,14 @@ pub(super) fn step(
     }
     if free_time {
         let (lo, hi) = params.time_scale_bounds;
-        le.push(&[(si, 1.0)], (t.s + 0.2 * radius).min(hi).max(t.s));
-        le.push(&[(si, -1.0)], -((t.s - 0.2 * radius).max(lo).min(t.s)));
+        le.push(
+            &[(si, 1.0)],
+            (t.s + params.time_scale_step * radius).min(hi).max(t.s),
+        );
+        le.push(
+            &[(si, -1.0)],
+            -((t.s - params.time_scale_step * radius).max(lo).min(t.s)),
+        );
     }
     if let Some(limit) = robot.articulation_limit() {
         for k in 0..=steps {
@@ -216,20 +247,66 @@ pub(super) fn step(
     b.extend(le.b);
     let n_le = b.len() - n_eq;
     let a = CscMatrix::new_from_triplets(b.len(), n_vars, rows_i, rows_j, values);
+    Qp {
+        p,
+        q,
+        a,
+        b,
+        n_eq,
+        n_le,
+        shape: (steps, free_time, collisions.iter().map(|c| c.0).collect()),
+    }
+}
+
+/// Solves the QP around `t` with trust-region half width `radius`: the candidate trajectory and
+/// the merit the linearized model predicts for it (the QP objective). None if Clarabel fails.
+pub(super) fn step(
+    workspace: &mut QpWorkspace,
+    problem: &Problem,
+    world: &CollisionWorld,
+    t: &Trajectory,
+    free_time: bool,
+    radius: f64,
+    params: &TrajoptParams,
+) -> Option<(Trajectory, f64)> {
+    let Qp {
+        p,
+        q,
+        a,
+        b,
+        n_eq,
+        n_le,
+        shape,
+    } = build(problem, world, t, free_time, radius, params);
     let cones = [
         SupportedConeT::ZeroConeT(n_eq),
         SupportedConeT::NonnegativeConeT(n_le),
     ];
-    let settings = DefaultSettingsBuilder::default()
-        .verbose(false)
-        .max_iter(100)
-        .build()
-        .ok()?;
     let clock = Instant::now();
-    let mut solver = DefaultSolver::new(&p, &q, &a, &b, &cones, settings).ok()?;
+    let reused = match workspace.solver.as_mut() {
+        Some(solver) if workspace.shape == shape => {
+            solver.update_A(&a).is_ok() && solver.update_b(&b).is_ok()
+        }
+        _ => false,
+    };
+    if !reused {
+        let settings = DefaultSettingsBuilder::default()
+            .verbose(false)
+            .max_iter(100)
+            .tol_gap_abs(1e-6)
+            .tol_gap_rel(1e-6)
+            .tol_feas(1e-6)
+            .presolve_enable(false)
+            .build()
+            .ok()?;
+        workspace.solver = Some(DefaultSolver::new(&p, &q, &a, &b, &cones, settings).ok()?);
+        workspace.shape = shape;
+        workspace.stats.setups += 1;
+    }
+    let solver = workspace.solver.as_mut()?;
     solver.solve();
-    stats.solves += 1;
-    stats.solve_s += clock.elapsed().as_secs_f64();
+    workspace.stats.solves += 1;
+    workspace.stats.solve_s += clock.elapsed().as_secs_f64();
     if !matches!(
         solver.solution.status,
         SolverStatus::Solved | SolverStatus::AlmostSolved
@@ -237,11 +314,108 @@ pub(super) fn step(
         return None;
     }
     let z = &solver.solution.x;
-    Some(Trajectory {
+    let (nx, nu, states) = (t.nx, t.nu, t.x.len());
+    let si = states + t.u.len();
+    let candidate = Trajectory {
         nx,
         nu,
-        x: z[..(steps + 1) * nx].to_vec(),
-        u: z[(steps + 1) * nx..si].to_vec(),
+        x: z[..states].to_vec(),
+        u: z[states..si].to_vec(),
         s: z[si],
-    })
+    };
+    Some((candidate, solver.solution.obj_val))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::problem::Solution;
+    use crate::trajopt::{merit, unwrap};
+
+    fn kink() -> (Problem, Trajectory) {
+        let root = env!("CARGO_MANIFEST_DIR");
+        let problem =
+            Problem::load(format!("{root}/instances/unicycle1_v0/kink_0.yaml").as_ref()).unwrap();
+        let solution = Solution::load(
+            format!("{root}/instances/unicycle1_v0/kink_0.solution.yaml").as_ref(),
+            problem.robot.as_ref(),
+        )
+        .unwrap();
+        // The reference actions rolled out: exact Euler, as the optimizer sees dynamics.
+        let mut states = vec![problem.start.clone()];
+        for u in &solution.actions {
+            let mut next = vec![0.0; 3];
+            problem.robot.step(&states[states.len() - 1], u, &mut next);
+            states.push(next);
+        }
+        let t = Trajectory {
+            nx: 3,
+            nu: 2,
+            x: unwrap(problem.robot.as_ref(), &states),
+            u: solution.actions.concat(),
+            s: 1.0,
+        };
+        (problem, t)
+    }
+
+    /// A·z̄ − b at the current trajectory (time scaling and slacks at their values there: s, 0).
+    fn residuals(qp: &Qp, t: &Trajectory) -> Vec<f64> {
+        let mut z = vec![0.0; qp.q.len()];
+        z[..t.x.len()].copy_from_slice(&t.x);
+        z[t.x.len()..t.x.len() + t.u.len()].copy_from_slice(&t.u);
+        z[t.x.len() + t.u.len()] = t.s;
+        let mut r: Vec<f64> = qp.b.iter().map(|b| -b).collect();
+        for col in 0..qp.a.n {
+            for idx in qp.a.colptr[col]..qp.a.colptr[col + 1] {
+                r[qp.a.rowval[idx]] += qp.a.nzval[idx] * z[col];
+            }
+        }
+        r
+    }
+
+    #[test]
+    fn the_qp_at_a_feasible_trajectory_has_zero_residual() {
+        let (problem, t) = kink();
+        let world = problem.world();
+        let params = TrajoptParams::default();
+        for free_time in [false, true] {
+            let qp = build(&problem, &world, &t, free_time, 0.5, &params);
+            let r = residuals(&qp, &t);
+            let equality = r[..qp.n_eq].iter().fold(0.0_f64, |m, v| m.max(v.abs()));
+            // Only collision rows can be violated without slack, by at most the margin.
+            let inequality = r[qp.n_eq..].iter().fold(0.0_f64, |m, &v| m.max(v));
+            assert!(equality < 1e-9, "equality residual {equality}");
+            assert!(
+                inequality <= params.collision_margin,
+                "inequality residual {inequality}"
+            );
+        }
+    }
+
+    #[test]
+    fn one_sqp_step_on_a_perturbed_trajectory_reduces_the_merit() {
+        let (problem, mut t) = kink();
+        let world = problem.world();
+        let params = TrajoptParams::default();
+        for k in 40..60 {
+            t.x[k * 3 + 1] += 0.05;
+        }
+        let (before, violation) = merit(&problem, &world, &t, &params);
+        assert!(violation > 1e-3, "the perturbation must show");
+        let mut workspace = QpWorkspace::default();
+        let (candidate, predicted) =
+            step(&mut workspace, &problem, &world, &t, false, 0.5, &params).unwrap();
+        let (after, _) = merit(&problem, &world, &candidate, &params);
+        assert!(after < before, "merit {before} -> {after}");
+        assert!(predicted < before, "the model predicts a decrease");
+        // A second solve at the same point reuses the solver and gives the same step.
+        let (again, _) = step(&mut workspace, &problem, &world, &t, false, 0.5, &params).unwrap();
+        assert_eq!(workspace.stats.setups, 1);
+        let gap = again
+            .x
+            .iter()
+            .zip(&candidate.x)
+            .fold(0.0_f64, |m, (a, b)| m.max((a - b).abs()));
+        assert!(gap < 1e-6, "reused solver differs by {gap}");
+    }
 }
