@@ -365,9 +365,9 @@ mod tests {
         z[t.x.len()..t.x.len() + t.u.len()].copy_from_slice(&t.u);
         z[t.x.len() + t.u.len()] = t.s;
         let mut r: Vec<f64> = qp.b.iter().map(|b| -b).collect();
-        for col in 0..qp.a.n {
+        for (col, zc) in z.iter().enumerate() {
             for idx in qp.a.colptr[col]..qp.a.colptr[col + 1] {
-                r[qp.a.rowval[idx]] += qp.a.nzval[idx] * z[col];
+                r[qp.a.rowval[idx]] += qp.a.nzval[idx] * zc;
             }
         }
         r
