@@ -62,10 +62,7 @@ impl Default for TrajoptParams {
             collision_margin: 0.01,
             collision_activation: 0.3,
             time_scale_bounds: (0.3, 4.0),
-            time_scale_step: std::env::var("DBT_TSS")
-                .ok()
-                .and_then(|v| v.parse().ok())
-                .unwrap_or(0.2),
+            time_scale_step: 0.2,
             initial_time_scale: 1.0,
             tolerance: 1e-5,
             free_time_tolerance: 1e-3,
