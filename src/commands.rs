@@ -64,19 +64,59 @@ pub fn render_problem(
     Ok(())
 }
 
-/// `dbtrain primitives --method rollout`: generates and writes a baseline library.
-pub fn primitives(robot: &str, count: usize, seed: u64, out: &Path) -> anyhow::Result<()> {
+/// How `dbtrain primitives` generates a library.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum PrimitiveMethod {
+    /// Random piecewise-constant control rollouts.
+    Rollout,
+    /// Two-point boundary value problems solved by trajectory optimization.
+    Bvp,
+}
+
+/// `dbtrain primitives`: generates and writes a baseline library.
+pub fn primitives(
+    robot: &str,
+    method: PrimitiveMethod,
+    count: usize,
+    seed: u64,
+    out: &Path,
+) -> anyhow::Result<()> {
     if count == 0 {
         anyhow::bail!("--count: must be at least 1");
     }
-    let model = crate::robot::robot_by_name(robot).map_err(|e| anyhow::anyhow!("--robot: {e}"))?;
-    let config = crate::primitive::RolloutConfig {
-        count,
-        seed,
-        ..Default::default()
-    };
+    let model: std::sync::Arc<dyn crate::robot::Robot> = crate::robot::robot_by_name(robot)
+        .map_err(|e| anyhow::anyhow!("--robot: {e}"))?
+        .into();
     let clock = std::time::Instant::now();
-    let library = crate::primitive::rollout_library(model.as_ref(), &config, true);
+    let library = match method {
+        PrimitiveMethod::Rollout => {
+            let config = crate::primitive::RolloutConfig {
+                count,
+                seed,
+                ..Default::default()
+            };
+            crate::primitive::rollout_library(model.as_ref(), &config, true)
+        }
+        PrimitiveMethod::Bvp => {
+            let config = crate::primitive::BvpConfig {
+                count,
+                seed,
+                ..Default::default()
+            };
+            let (library, report) = crate::primitive::bvp_library(model.clone(), &config, true);
+            eprintln!(
+                "solved {} of {} boundary value problems",
+                report.solved, report.attempted
+            );
+            if library.len() < count {
+                anyhow::bail!(
+                    "only {} of {count} primitives: too many boundary value problems failed",
+                    library.len()
+                );
+            }
+            library
+        }
+    };
     crate::primitive::save_library(&library, model.as_ref(), out)?;
     eprintln!(
         "wrote {} primitives for {robot} to {} in {:.2} s",

@@ -79,8 +79,9 @@ enum Command {
         #[arg(long, value_name = "D")]
         max_jump: Option<f64>,
     },
-    /// Generate a baseline motion primitive library: random rollouts cut into 5–20 step pieces,
-    /// canonical, ordered by greedy max-min dispersion so that any prefix covers well.
+    /// Generate a baseline motion primitive library: random rollouts (or solved boundary value
+    /// problems) cut into 5–20 step pieces, canonical, ordered by greedy max-min dispersion so
+    /// that any prefix covers well.
     Primitives {
         /// Robot type, e.g. unicycle1_v0.
         #[arg(long)]
@@ -91,9 +92,10 @@ enum Command {
         /// Output file: .parquet, or .msgpack for dynoplan's format.
         #[arg(long)]
         out: PathBuf,
-        /// Generation method (rollout; bvp comes with trajectory optimization).
-        #[arg(long, default_value = "rollout")]
-        method: String,
+        /// Generation method: rollout (random piecewise-constant controls) or bvp (random start
+        /// to a random state within ±1 m, free final time, solved by trajectory optimization).
+        #[arg(long, value_enum, default_value = "rollout")]
+        method: dbtrain::commands::PrimitiveMethod,
         /// Seed of every random choice.
         #[arg(long, default_value_t = 0)]
         seed: u64,
@@ -239,10 +241,7 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
             method,
             seed,
         } => {
-            if method != "rollout" {
-                return pending(&format!("primitives --method {method}"), 4);
-            }
-            dbtrain::commands::primitives(&robot, count, seed, &out)?;
+            dbtrain::commands::primitives(&robot, method, count, seed, &out)?;
             Ok(ExitCode::SUCCESS)
         }
         Command::Instances {

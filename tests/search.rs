@@ -5,7 +5,9 @@ mod common;
 
 use common::{CANONICAL, dbtrain, library_path, problem_path, scratch};
 use dbtrain::check::{CheckOptions, check_trajectory};
-use dbtrain::primitive::{RolloutConfig, load_library, rollout_library, save_library};
+use dbtrain::primitive::{
+    BvpConfig, RolloutConfig, bvp_library, load_library, rollout_library, save_library,
+};
 use dbtrain::problem::Problem;
 use dbtrain::robot::{MAX_NX, robot_by_name, robot_names, so2_distance};
 use dbtrain::search::{SearchParams, StateIndex, primitive_index, search};
@@ -51,6 +53,34 @@ fn generated_primitives_follow_the_dynamics_and_are_canonical_and_deterministic(
         );
         let other = rollout_library(robot.as_ref(), &RolloutConfig { seed: 4, ..config }, false);
         assert_ne!(library, other);
+    }
+}
+
+#[test]
+fn bvp_primitives_follow_the_dynamics_reach_their_goals_and_are_deterministic() {
+    for name in ["unicycle1_v0", "unicycle2_v0"] {
+        let robot: std::sync::Arc<dyn dbtrain::robot::Robot> = robot_by_name(name).unwrap().into();
+        let config = BvpConfig {
+            count: 12,
+            seed: 2,
+            ..Default::default()
+        };
+        let (library, report) = bvp_library(robot.clone(), &config, false);
+        assert_eq!(library.len(), 12, "{name}");
+        assert!(report.solved > 0 && report.solved <= report.attempted);
+        for p in &library.primitives {
+            assert!(p.dynamics_error(robot.as_ref()) <= 1e-12, "{name}");
+            assert_eq!((p.start()[0], p.start()[1]), (0.0, 0.0));
+            assert!((5..=20).contains(&p.len()));
+            for k in 0..=p.len() {
+                assert_eq!(robot.state_violation(p.state(k)), 0.0, "{name}");
+            }
+            for k in 0..p.len() {
+                assert_eq!(robot.control_violation(p.action(k)), 0.0, "{name}");
+            }
+        }
+        let (again, _) = bvp_library(robot.clone(), &config, false);
+        assert_eq!(library, again, "{name}: same seed, same library");
     }
 }
 
@@ -327,6 +357,36 @@ fn primitives_command_writes_a_library() {
     ]);
     assert_eq!(output.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&output.stderr).contains("rocket"));
+    let bvp = dir.join("u1-bvp.parquet");
+    let output = dbtrain(&[
+        "primitives",
+        "--method",
+        "bvp",
+        "--robot",
+        "unicycle1_v0",
+        "--count",
+        "8",
+        "--out",
+        bvp.to_str().unwrap(),
+    ]);
+    assert!(
+        output.status.success(),
+        "{}",
+        String::from_utf8_lossy(&output.stderr)
+    );
+    let robot = robot_by_name("unicycle1_v0").unwrap();
+    assert_eq!(load_library(&bvp, robot.as_ref()).unwrap().len(), 8);
+    let output = dbtrain(&[
+        "primitives",
+        "--method",
+        "spline",
+        "--robot",
+        "unicycle1_v0",
+        "--out",
+        bvp.to_str().unwrap(),
+    ]);
+    assert_eq!(output.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&output.stderr).contains("spline"));
 }
 
 #[test]

@@ -7,6 +7,7 @@ use rayon::prelude::*;
 use super::{Primitive, PrimitiveLibrary, cut_into_pieces};
 use crate::robot::{MAX_NX, Robot};
 use crate::seed::rng_for;
+use rand_chacha::ChaCha8Rng;
 
 /// Parameters of the rollout method (`dbtrain primitives --method rollout`).
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -101,6 +102,27 @@ pub fn rollout_library(
     progress: bool,
 ) -> PrimitiveLibrary {
     let wanted = config.count * config.oversample.max(1);
+    let bar = candidate_bar(progress, wanted, "rollouts");
+    let (candidates, _) = collect_candidates(config.seed, wanted, usize::MAX, &bar, |rng| {
+        let (states, actions) = loop {
+            if let Some(rollout) = try_rollout(robot, config, rng) {
+                break rollout;
+            }
+        };
+        let (lo, hi) = config.piece_steps;
+        cut_into_pieces(robot, &states, &actions, lo, hi, rng)
+    });
+    bar.set_message("dispersion");
+    let primitives = order_by_dispersion(robot, candidates, config.count);
+    bar.finish_and_clear();
+    PrimitiveLibrary {
+        robot: robot.name().to_string(),
+        primitives,
+    }
+}
+
+/// A progress bar over candidate primitives (hidden unless `progress`).
+pub(super) fn candidate_bar(progress: bool, wanted: usize, message: &'static str) -> ProgressBar {
     let bar = if progress {
         ProgressBar::new(wanted as u64)
     } else {
@@ -110,39 +132,46 @@ pub fn rollout_library(
         ProgressStyle::with_template("{msg} [{bar:30}] {pos}/{len} candidates ({elapsed})")
             .unwrap_or_else(|_| ProgressStyle::default_bar()),
     );
-    bar.set_message("rollouts");
+    bar.set_message(message);
+    bar
+}
+
+/// Runs `make` on RNG streams 0, 1, 2, … of `seed` (in parallel batches, so the result does
+/// not depend on the thread count) until `wanted` candidates are collected or `max_streams`
+/// streams are used; returns the candidates and the number of streams that yielded none.
+pub(super) fn collect_candidates(
+    seed: u64,
+    wanted: usize,
+    max_streams: usize,
+    bar: &ProgressBar,
+    make: impl Fn(&mut ChaCha8Rng) -> Vec<Primitive> + Sync,
+) -> (Vec<Primitive>, usize) {
     let mut candidates: Vec<Primitive> = Vec::with_capacity(wanted + 64);
-    let mut next_stream = 0u64;
-    while candidates.len() < wanted {
-        let batch = 256u64;
+    let (mut next_stream, mut empty) = (0u64, 0);
+    while candidates.len() < wanted && (next_stream as usize) < max_streams {
+        // About as many streams as pieces are still missing (a stream yields one or more), so
+        // that an expensive `make` is not run far beyond need; which streams are used, and in
+        // which order, does not depend on the batching.
+        let missing = (wanted - candidates.len()) as u64;
+        let batch = missing
+            .clamp(8, 256)
+            .min((max_streams as u64).saturating_sub(next_stream));
         let pieces: Vec<Vec<Primitive>> = (next_stream..next_stream + batch)
             .into_par_iter()
-            .map(|stream| {
-                let mut rng = rng_for(config.seed, stream);
-                let (states, actions) = loop {
-                    if let Some(rollout) = try_rollout(robot, config, &mut rng) {
-                        break rollout;
-                    }
-                };
-                let (lo, hi) = config.piece_steps;
-                cut_into_pieces(robot, &states, &actions, lo, hi, &mut rng)
-            })
+            .map(|stream| make(&mut rng_for(seed, stream)))
             .collect();
         next_stream += batch;
-        for p in pieces.into_iter().flatten() {
-            if candidates.len() < wanted {
-                candidates.push(p);
+        for p in pieces {
+            empty += usize::from(p.is_empty());
+            for piece in p {
+                if candidates.len() < wanted {
+                    candidates.push(piece);
+                }
             }
         }
         bar.set_position(candidates.len() as u64);
     }
-    bar.set_message("dispersion");
-    let primitives = order_by_dispersion(robot, candidates, config.count);
-    bar.finish_and_clear();
-    PrimitiveLibrary {
-        robot: robot.name().to_string(),
-        primitives,
-    }
+    (candidates, empty)
 }
 
 /// Greedy max-min dispersion: starting from the first candidate, repeatedly keeps the candidate

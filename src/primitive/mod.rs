@@ -1,9 +1,11 @@
 //! Motion primitives: short trajectories that satisfy the robot's `step` exactly, stored in
 //! canonical form (start position at the origin) and applied at a search node by translation.
 
+mod bvp;
 mod generate;
 mod io;
 
+pub use bvp::{BvpConfig, BvpReport, bvp_library};
 pub use generate::{RolloutConfig, order_by_dispersion, random_canonical_state, rollout_library};
 pub use io::{load_library, save_library};
 
