@@ -314,3 +314,46 @@ fn search_only(
     );
     Ok(true)
 }
+
+/// What `dbtrain dataset` does besides building.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum DatasetAction {
+    /// Combine the part files of every shard into the dataset files.
+    Merge,
+}
+
+/// `dbtrain dataset`: builds or resumes a dataset (this shard's instances), or merges the parts.
+pub fn dataset(
+    action: Option<DatasetAction>,
+    config: &Path,
+    out: Option<&Path>,
+    shard: Option<crate::dataset::Shard>,
+) -> anyhow::Result<()> {
+    let config = crate::dataset::DatasetConfig::load(config)?;
+    let out = out.map_or_else(|| config.default_out(), Path::to_path_buf);
+    if action == Some(DatasetAction::Merge) {
+        crate::dataset::merge(&config, &out)?;
+        eprintln!(
+            "merged {} instances into {}",
+            config.instances,
+            out.display()
+        );
+        return Ok(());
+    }
+    let shard = shard.unwrap_or(crate::dataset::Shard::ALL);
+    let summary = crate::dataset::run(&config, &out, shard, true)?;
+    eprintln!(
+        "dataset {}: planned on {} instances ({} solved) in {:.1} s, {} already done{}",
+        config.name,
+        summary.processed,
+        summary.solved,
+        summary.wall_s,
+        summary.skipped,
+        if summary.merged {
+            format!("; wrote {}", out.display())
+        } else {
+            "; other shards still pending: run `dbtrain dataset merge` when all are done".into()
+        }
+    );
+    Ok(())
+}

@@ -4,11 +4,12 @@
 //!
 //! Modules follow the pipeline of DESIGN.md: `robot` (models), `problem` (problem and solution
 //! files, collision world, random instances), `check` (the feasibility judge), `render`
-//! (pictures); `commands` and `cli_instances` hold the work of the CLI commands.
+//! (pictures), `dataset` (solved random instances cut into training rows); `commands` and `cli_instances` hold the work of the CLI commands.
 
 pub mod check;
 pub mod cli_instances;
 pub mod commands;
+pub mod dataset;
 pub mod error;
 pub mod planner;
 pub mod primitive;

@@ -136,7 +136,21 @@ enum Command {
         min_separation: Option<f64>,
     },
     /// Solve random instances and cut the solutions into a Parquet training dataset. [not built yet]
-    Dataset(Pending),
+    Dataset {
+        /// `merge`: only combine the part files (of every shard) into the dataset files.
+        #[arg(value_enum)]
+        action: Option<dbtrain::commands::DatasetAction>,
+        /// Dataset config (TOML, see configs/dataset/).
+        #[arg(long)]
+        config: PathBuf,
+        /// Output folder; default data/datasets/<name>/.
+        #[arg(long)]
+        out: Option<PathBuf>,
+        /// Process only the instances with index % N == i (i/N, e.g. a Slurm array task id and
+        /// count); every shard writes its own part files into the same folder.
+        #[arg(long, value_parser = dbtrain::dataset::Shard::parse)]
+        shard: Option<dbtrain::dataset::Shard>,
+    },
     /// Train the per-length conditioned diffusion models. [not built yet]
     Train(Pending),
     /// Successive-halving search over training hyperparameters. [not built yet]
@@ -268,7 +282,15 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
             })?;
             Ok(ExitCode::SUCCESS)
         }
-        Command::Dataset(_) => pending("dataset", 5),
+        Command::Dataset {
+            action,
+            config,
+            out,
+            shard,
+        } => {
+            dbtrain::commands::dataset(action, &config, out.as_deref(), shard)?;
+            Ok(ExitCode::SUCCESS)
+        }
         Command::Train(_) => pending("train", 6),
         Command::Tune(_) => pending("tune", 7),
         Command::Bench(_) => pending("bench", 4),

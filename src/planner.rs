@@ -58,6 +58,10 @@ pub struct PlannerParams {
     pub delta_min: f64,
     /// Wall-time limit of the whole loop (s).
     pub time_limit_s: f64,
+    /// Most iterations of the loop; None: until the time limit. A budget that does not depend
+    /// on the machine's speed, which reproducible datasets need.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub max_iterations: Option<usize>,
     /// Stop at the first feasible solution.
     pub stop_after_first: bool,
     /// Most applicable primitives tried per expansion.
@@ -80,6 +84,7 @@ impl Default for PlannerParams {
             delta_factor: 0.9,
             delta_min: 0.1,
             time_limit_s: 10.0,
+            max_iterations: None,
             stop_after_first: false,
             max_candidates: SearchParams::default().max_candidates,
             heuristic_weight: 1.0,
@@ -124,6 +129,9 @@ impl PlannerParams {
         }
         if !(self.c_max_slack >= 0.0 && self.c_max_slack.is_finite()) {
             return bad("c_max_slack", "must be a number ≥ 0");
+        }
+        if self.max_iterations == Some(0) {
+            return bad("max_iterations", "must be at least 1 (or left out)");
         }
         if self.extracted_steps.0 == 0 || self.extracted_steps.0 > self.extracted_steps.1 {
             return bad("extracted_steps", "must be [min, max] with 1 ≤ min ≤ max");
@@ -250,7 +258,9 @@ pub fn plan(
         }
         outcome.iterations.push(report);
         iteration += 1;
-        if params.stop_after_first && !outcome.solutions.is_empty() {
+        if params.stop_after_first && !outcome.solutions.is_empty()
+            || params.max_iterations.is_some_and(|most| iteration >= most)
+        {
             break;
         }
     }

@@ -10,3 +10,18 @@ pub fn rng_for(seed: u64, stream: u64) -> ChaCha8Rng {
     rng.set_stream(stream);
     rng
 }
+
+/// A seed derived from `seed` and a path of indices (e.g. instance, repeat), well mixed
+/// (SplitMix64 per step), so that nested work items get unrelated, reproducible seeds.
+pub fn derive_seed(seed: u64, path: &[u64]) -> u64 {
+    let mut z = seed;
+    for &p in path {
+        z = z
+            .wrapping_add(0x9E37_79B9_7F4A_7C15)
+            .wrapping_add(p.wrapping_mul(0xD1B5_4A32_D192_ED03));
+        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+        z ^= z >> 31;
+    }
+    z
+}

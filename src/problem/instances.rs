@@ -118,8 +118,9 @@ impl InstanceParams {
         self.check(file, "")
     }
 
-    /// `validate` with `prefix` before every field name (for params nested in a file).
-    fn check(&self, file: &str, prefix: &str) -> Result<(), InputError> {
+    /// `validate` with `prefix` before every field name (for params nested in a file, e.g.
+    /// `instances.` in a dataset config).
+    pub fn check(&self, file: &str, prefix: &str) -> Result<(), InputError> {
         let bad = |field: &str, message: String| {
             Err(InputError::field(file, format!("{prefix}{field}"), message))
         };

@@ -1,0 +1,197 @@
+//! Dataset configs (`configs/dataset/<name>.toml`): what to solve, how, and how to cut it.
+
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+
+use serde::{Deserialize, Serialize};
+
+use crate::error::{InputError, read_text};
+use crate::planner::{PlannerParams, default_params};
+use crate::problem::InstanceParams;
+use crate::robot::{Robot, robot_by_name, robot_names};
+
+/// A dataset config as written in the file; every field but `robot` and `instances` optional.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawConfig {
+    name: Option<String>,
+    robot: String,
+    instances: usize,
+    #[serde(default = "one")]
+    repeats: usize,
+    #[serde(default)]
+    seed: u64,
+    #[serde(default = "default_lengths")]
+    lengths: Vec<usize>,
+    #[serde(default = "default_library_size")]
+    library_size: usize,
+    #[serde(default)]
+    planner: toml::Table,
+    #[serde(default, rename = "instance")]
+    instance: InstanceParams,
+}
+
+fn one() -> usize {
+    1
+}
+
+fn default_lengths() -> Vec<usize> {
+    vec![5, 10, 15, 20]
+}
+
+fn default_library_size() -> usize {
+    2000
+}
+
+/// A validated dataset config with the planner settings resolved (the robot's defaults of
+/// `configs/planner/<robot>.toml`, overridden by the config's `[planner]` table).
+#[derive(Debug, Clone, Serialize)]
+pub struct DatasetConfig {
+    /// Dataset name: the output folder `data/datasets/<name>/` (default: the file's stem).
+    pub name: String,
+    /// Robot type name.
+    pub robot: String,
+    /// Number of random instances (indices 0..instances).
+    pub instances: usize,
+    /// Planner runs per instance, each with its own baseline library draw and seed.
+    pub repeats: usize,
+    /// Seed of every random choice: instances, libraries, planner runs and windows.
+    pub seed: u64,
+    /// Window lengths (actions) cut from each solution: one Parquet file per length.
+    pub lengths: Vec<usize>,
+    /// Rollout primitives in each repeat's baseline library.
+    pub library_size: usize,
+    /// The planner's settings.
+    pub planner: PlannerParams,
+    /// How instances are drawn.
+    pub instance: InstanceParams,
+}
+
+impl DatasetConfig {
+    /// Reads and validates a config; errors name the file and the field.
+    pub fn load(path: &Path) -> Result<DatasetConfig, InputError> {
+        let file = path.display().to_string();
+        let stem = path
+            .file_stem()
+            .and_then(|s| s.to_str())
+            .unwrap_or("dataset");
+        DatasetConfig::from_toml(&read_text(path)?, &file, stem)
+    }
+
+    /// Parses and validates config TOML; `file` names the source in errors, `stem` is the
+    /// default name.
+    pub fn from_toml(text: &str, file: &str, stem: &str) -> Result<DatasetConfig, InputError> {
+        let raw: RawConfig = toml::from_str(text).map_err(|e| InputError::Syntax {
+            file: file.to_string(),
+            message: e.to_string(),
+        })?;
+        let bad = |field: &str, message: String| Err(InputError::field(file, field, message));
+        if robot_by_name(&raw.robot).is_err() {
+            return bad(
+                "robot",
+                format!(
+                    "unknown robot '{}' (known: {})",
+                    raw.robot,
+                    robot_names().join(", ")
+                ),
+            );
+        }
+        if raw.instances == 0 {
+            return bad("instances", "must be at least 1".into());
+        }
+        if raw.repeats == 0 {
+            return bad("repeats", "must be at least 1".into());
+        }
+        if raw.lengths.is_empty() || raw.lengths.contains(&0) {
+            return bad("lengths", "must list at least one length ≥ 1".into());
+        }
+        if raw.library_size == 0 {
+            return bad("library_size", "must be at least 1".into());
+        }
+        let name = raw.name.clone().unwrap_or_else(|| stem.to_string());
+        if name.is_empty() || name.contains(['/', '\\']) || name.starts_with('.') {
+            return bad(
+                "name",
+                format!("'{name}' cannot be a folder name (no slashes, no leading dot)"),
+            );
+        }
+        let planner = resolve_planner(&raw.robot, &raw.planner, file)?;
+        if planner.time_limit_s <= 0.0 {
+            return bad(
+                "planner.time_limit_s",
+                "must be positive: a dataset needs solutions".into(),
+            );
+        }
+        raw.instance.check(file, "instance.")?;
+        let mut lengths = raw.lengths.clone();
+        lengths.sort_unstable();
+        lengths.dedup();
+        Ok(DatasetConfig {
+            name,
+            robot: raw.robot,
+            instances: raw.instances,
+            repeats: raw.repeats,
+            seed: raw.seed,
+            lengths,
+            library_size: raw.library_size,
+            planner,
+            instance: raw.instance,
+        })
+    }
+
+    /// The robot model.
+    pub fn robot_model(&self) -> Arc<dyn Robot> {
+        Arc::from(robot_by_name(&self.robot).expect("validated in from_toml"))
+    }
+
+    /// Where the dataset goes by default: `data/datasets/<name>/`.
+    pub fn default_out(&self) -> PathBuf {
+        Path::new("data").join("datasets").join(&self.name)
+    }
+
+    /// The resolved config as TOML: stored in the manifest, and (hashed) in every part file so
+    /// that a rerun never mixes parts of different configs.
+    pub fn to_toml(&self) -> String {
+        toml::to_string(self).unwrap_or_default()
+    }
+
+    /// A stable 64-bit fingerprint (FNV-1a) of `to_toml`.
+    pub fn fingerprint(&self) -> u64 {
+        self.to_toml().bytes().fold(0xcbf2_9ce4_8422_2325, |h, b| {
+            (h ^ u64::from(b)).wrapping_mul(0x0000_0100_0000_01b3)
+        })
+    }
+}
+
+/// The robot's planner defaults with `overrides` (a `[planner]` table) applied and validated.
+fn resolve_planner(
+    robot: &str,
+    overrides: &toml::Table,
+    file: &str,
+) -> Result<PlannerParams, InputError> {
+    let defaults = default_params(robot);
+    let mut table = toml::Table::try_from(defaults).unwrap_or_default();
+    for (key, value) in overrides {
+        table.insert(key.clone(), value.clone());
+    }
+    let params: PlannerParams =
+        toml::Value::Table(table)
+            .try_into()
+            .map_err(|e: toml::de::Error| InputError::Syntax {
+                file: file.to_string(),
+                message: format!("[planner]: {e}"),
+            })?;
+    params.validate(file).map_err(|e| match e {
+        InputError::Field {
+            file,
+            field,
+            message,
+        } => InputError::Field {
+            file,
+            field: format!("planner.{field}"),
+            message,
+        },
+        other => other,
+    })?;
+    Ok(params)
+}
