@@ -212,3 +212,12 @@ fn bad_configs_name_the_field() {
     assert_eq!(output.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&output.stderr).contains("--shard"));
 }
+
+#[test]
+fn every_shipped_dataset_config_loads() {
+    for robot in ["unicycle1_v0", "unicycle2_v0", "car1_v0", "tiny"] {
+        let config = DatasetConfig::load(&repo(&format!("configs/dataset/{robot}.toml")))
+            .unwrap_or_else(|e| panic!("{robot}: {e}"));
+        assert!(config.planner.max_iterations.is_some(), "{robot}: reproducible budget");
+    }
+}
