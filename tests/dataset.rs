@@ -218,6 +218,9 @@ fn every_shipped_dataset_config_loads() {
     for robot in ["unicycle1_v0", "unicycle2_v0", "car1_v0", "tiny"] {
         let config = DatasetConfig::load(&repo(&format!("configs/dataset/{robot}.toml")))
             .unwrap_or_else(|e| panic!("{robot}: {e}"));
-        assert!(config.planner.max_iterations.is_some(), "{robot}: reproducible budget");
+        assert!(
+            config.planner.max_iterations.is_some(),
+            "{robot}: reproducible budget"
+        );
     }
 }
