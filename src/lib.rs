@@ -10,6 +10,7 @@ pub mod check;
 pub mod cli_instances;
 pub mod commands;
 pub mod dataset;
+pub mod diffusion;
 pub mod error;
 pub mod planner;
 pub mod primitive;
