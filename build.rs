@@ -17,14 +17,15 @@ fn main() {
     let mut code =
         String::from("/// (robot type name, model YAML) for every embedded model file.\n");
     code.push_str("pub const EMBEDDED_MODELS: &[(&str, &str)] = &[\n");
-    let root = std::env::var("CARGO_MANIFEST_DIR").expect("cargo sets CARGO_MANIFEST_DIR");
     for name in &names {
         println!("cargo:rerun-if-changed={}/{}", dir.display(), name);
         let stem = name.trim_end_matches(".yaml");
+        // The path is resolved when the crate compiles, not here: a target dir shared by two
+        // checkouts (or a CI cache reused by a clone at another path) then still finds the files.
         writeln!(
             code,
-            "    ({stem:?}, include_str!({:?})),",
-            format!("{root}/instances/models/{name}")
+            "    ({stem:?}, include_str!(concat!(env!(\"CARGO_MANIFEST_DIR\"), {:?}))),",
+            format!("/instances/models/{name}")
         )
         .expect("writing to a String cannot fail");
     }

@@ -137,6 +137,8 @@ pub struct PlanArgs<'a> {
     pub primitives: Option<&'a Path>,
     /// Planner config (TOML); None: the robot's embedded default.
     pub config: Option<&'a Path>,
+    /// A training run (`runs/<name>/`) whose diffusion models supply the primitives.
+    pub model: Option<&'a Path>,
     /// Overrides the config's first-iteration primitive count.
     pub num_primitives: Option<usize>,
     /// Overrides the config's δ₀.
@@ -204,15 +206,33 @@ pub fn plan(args: &PlanArgs) -> anyhow::Result<bool> {
         params.max_candidates = c.max(1);
     }
     params.validate("command line")?;
-    let library = match args.primitives {
-        Some(path) => crate::primitive::load_library(path, robot)?,
-        None => default_library(robot)?,
+    let mut source: Box<dyn crate::planner::PrimitiveSource> = match args.model {
+        Some(run) => {
+            if args.primitives.is_some() || args.search_only {
+                anyhow::bail!("--model: cannot be combined with --primitives or --search-only");
+            }
+            let models = crate::diffusion::ModelSet::load(run, problem.robot.clone())?;
+            let source = models.source(&problem, params.primitives, args.seed);
+            eprintln!(
+                "sampled {} primitives from {} in {:.2} s (not counted in the planning time)",
+                source.len(),
+                run.display(),
+                source.inference_s
+            );
+            Box::new(source)
+        }
+        None => {
+            let library = match args.primitives {
+                Some(path) => crate::primitive::load_library(path, robot)?,
+                None => default_library(robot)?,
+            };
+            if args.search_only {
+                return search_only(&problem, &library, &params, args);
+            }
+            Box::new(crate::planner::LibrarySource::new(library))
+        }
     };
-    if args.search_only {
-        return search_only(&problem, &library, &params, args);
-    }
-    let mut source = crate::planner::LibrarySource::new(library);
-    let outcome = crate::planner::plan(&problem, &mut source, &params, args.seed);
+    let outcome = crate::planner::plan(&problem, source.as_mut(), &params, args.seed);
     for it in outcome.iterations.iter().filter(|it| it.cost.is_some()) {
         eprintln!(
             "iteration {}: {} primitives, delta {:.3}: {} expansions in {:.3} s, optimizer {:.2} s{}",
@@ -354,6 +374,27 @@ pub fn dataset(
         } else {
             "; other shards still pending: run `dbtrain dataset merge` when all are done".into()
         }
+    );
+    Ok(())
+}
+
+/// `dbtrain train`: trains (or resumes) the models of a training config in `out` (default
+/// `runs/<name>/`).
+pub fn train(config: &Path, out: Option<&Path>) -> anyhow::Result<()> {
+    let config = crate::diffusion::TrainConfig::load(config)?;
+    let run = out.map_or_else(|| config.run_dir(), Path::to_path_buf);
+    let summary = crate::diffusion::train(&config, &run, true)?;
+    let best = summary
+        .best
+        .map(|(score, epoch)| format!("best score {score:.2} at epoch {epoch}"))
+        .unwrap_or_else(|| "no score yet".into());
+    eprintln!(
+        "trained {} epochs in {:.1} s ({:.0} samples/s); {best}, baseline {:.2}; wrote {}",
+        summary.epochs,
+        summary.wall_s,
+        summary.samples_per_s,
+        summary.baseline_score,
+        summary.run.display()
     );
     Ok(())
 }

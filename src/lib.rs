@@ -4,7 +4,9 @@
 //!
 //! Modules follow the pipeline of DESIGN.md: `robot` (models), `problem` (problem and solution
 //! files, collision world, random instances), `check` (the feasibility judge), `render`
-//! (pictures), `dataset` (solved random instances cut into training rows); `commands` and `cli_instances` hold the work of the CLI commands.
+//! (pictures), `dataset` (solved random instances cut into training rows), `diffusion` (the
+//! conditioned DDPMs, their training and the diffusion `PrimitiveSource`); `commands` and
+//! `cli_instances` hold the work of the CLI commands.
 
 pub mod check;
 pub mod cli_instances;

@@ -37,6 +37,10 @@ enum Command {
         /// Planner config (TOML, see configs/planner/); default: the robot's built-in one.
         #[arg(long)]
         config: Option<PathBuf>,
+        /// A training run (runs/<name>/): its diffusion models sample the primitives for this
+        /// problem before the loop starts (instead of --primitives).
+        #[arg(long, value_name = "RUN")]
+        model: Option<PathBuf>,
         /// Primitives in the first iteration, n₀ (overrides the config).
         #[arg(long, value_name = "N")]
         num_primitives: Option<usize>,
@@ -151,8 +155,18 @@ enum Command {
         #[arg(long, value_parser = dbtrain::dataset::Shard::parse)]
         shard: Option<dbtrain::dataset::Shard>,
     },
-    /// Train the per-length conditioned diffusion models. [not built yet]
-    Train(Pending),
+    /// Train one conditioned diffusion model per primitive length on a dataset (building the
+    /// dataset first if the config names its config), scoring the models with the planner on a
+    /// validation set every few epochs and keeping the best checkpoint; resumes an interrupted
+    /// run. Writes runs/<name>/ (checkpoints, metrics.parquet, training.svg).
+    Train {
+        /// Training config (TOML, see configs/train/).
+        #[arg(long)]
+        config: PathBuf,
+        /// Run folder; default runs/<name>/.
+        #[arg(long)]
+        out: Option<PathBuf>,
+    },
     /// Successive-halving search over training hyperparameters. [not built yet]
     Tune(Pending),
     /// Baseline vs model benchmark: paper-style tables and plots. [not built yet]
@@ -220,6 +234,7 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
             problem,
             primitives,
             config,
+            model,
             num_primitives,
             search_only,
             delta,
@@ -234,6 +249,7 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
                 problem: &problem,
                 primitives: primitives.as_deref(),
                 config: config.as_deref(),
+                model: model.as_deref(),
                 num_primitives,
                 delta,
                 time_limit_s: time_limit,
@@ -291,7 +307,10 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
             dbtrain::commands::dataset(action, &config, out.as_deref(), shard)?;
             Ok(ExitCode::SUCCESS)
         }
-        Command::Train(_) => pending("train", 6),
+        Command::Train { config, out } => {
+            dbtrain::commands::train(&config, out.as_deref())?;
+            Ok(ExitCode::SUCCESS)
+        }
         Command::Tune(_) => pending("tune", 7),
         Command::Bench(_) => pending("bench", 4),
     }

@@ -20,7 +20,7 @@ const FONT_PATHS: &[&str] = &[
 ];
 
 /// Registers a system font once; false when none is found (the picture then has no text).
-fn font_available() -> bool {
+pub(crate) fn font_available() -> bool {
     static AVAILABLE: OnceLock<bool> = OnceLock::new();
     *AVAILABLE.get_or_init(|| {
         FONT_PATHS.iter().any(|path| {
@@ -227,7 +227,8 @@ where
     Ok(())
 }
 
-fn plot_error<E: std::error::Error + Send + Sync + 'static>(
+/// A plotters drawing error as an anyhow error.
+pub(crate) fn plot_error<E: std::error::Error + Send + Sync + 'static>(
     e: DrawingAreaErrorKind<E>,
 ) -> anyhow::Error {
     anyhow::anyhow!("drawing failed: {e}")

@@ -13,15 +13,27 @@
 
 mod checkpoint;
 mod ddpm;
+mod layout;
 mod model;
 mod normalize;
 mod schedule;
+mod source;
+mod train;
 
 pub use checkpoint::CheckpointError;
 pub use ddpm::{DataError, Ddpm, Trainer};
+pub use layout::{
+    Condition, ConditionValues, PAPER_CONDITIONS, ProblemFeatures, condition_len, decode_sample,
+    row_condition, row_sample, sample_len,
+};
 pub use model::{Denoiser, DenoiserConfig};
 pub use normalize::Normalizer;
 pub use schedule::{Schedule, ScheduleKind};
+pub use source::{DiffusionSource, ModelSet};
+pub use train::{
+    EvaluationConfig, Metric, ModelConfig, SamplingConfig, TrainConfig, TrainSummary,
+    TrainingConfig, Trial, check_meta, checkpoint_dir, score, train,
+};
 
 /// The backend for sampling: burn's ndarray CPU backend with f32 (single-threaded as built).
 pub type InferenceBackend = burn::backend::NdArray<f32>;

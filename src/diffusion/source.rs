@@ -1,0 +1,141 @@
+//! The diffusion `PrimitiveSource`: primitives sampled for the problem at hand, before the loop
+//! starts, from one model per primitive length.
+
+use std::path::Path;
+use std::sync::Arc;
+use std::time::Instant;
+
+use anyhow::Context;
+use rand::seq::SliceRandom;
+
+use super::layout::{Condition, ProblemFeatures, decode_sample};
+use super::{Ddpm, TrainConfig};
+use crate::planner::PrimitiveSource;
+use crate::primitive::Primitive;
+use crate::problem::Problem;
+use crate::robot::Robot;
+use crate::seed::{derive_seed, rng_for};
+
+/// The models of a run, one per length, with how to mix them.
+pub struct ModelSet {
+    robot: Arc<dyn Robot>,
+    /// (length, model, fraction of the primitives it contributes).
+    models: Vec<(usize, Ddpm, f64)>,
+    conditions: Vec<Condition>,
+    /// The cache holds this many times n₀ primitives (the paper's 5·L).
+    cache_factor: usize,
+}
+
+/// Decoded samples that leave the state bounds are dropped: this many extra are drawn.
+const OVERSAMPLE: f64 = 1.25;
+
+impl ModelSet {
+    /// The models of a trained run `runs/<name>/`: its best checkpoints (the last ones while no
+    /// score has been taken yet). Checks that the run is for `robot`.
+    pub fn load(run: &Path, robot: Arc<dyn Robot>) -> anyhow::Result<ModelSet> {
+        let config = TrainConfig::load(&run.join("config.toml"))
+            .with_context(|| format!("{} is not a training run", run.display()))?;
+        if config.robot != robot.name() {
+            anyhow::bail!(
+                "{}: the run is for '{}', the problem's robot is '{}'",
+                run.display(),
+                config.robot,
+                robot.name()
+            );
+        }
+        let mut models = Vec::new();
+        for (&length, &fraction) in config.lengths.iter().zip(&config.fractions()) {
+            let best = super::train::checkpoint_dir(run, length, true);
+            let dir = if best.exists() {
+                best
+            } else {
+                super::train::checkpoint_dir(run, length, false)
+            };
+            let (model, meta) = Ddpm::load(&dir)?;
+            super::train::check_meta(&meta, robot.name(), length, &dir)?;
+            models.push((length, model, fraction));
+        }
+        Ok(ModelSet {
+            robot,
+            models,
+            conditions: config.conditions.clone(),
+            cache_factor: config.sampling.cache_factor,
+        })
+    }
+
+    /// A set from models in memory (the trainer's evaluation).
+    pub fn new(
+        robot: Arc<dyn Robot>,
+        models: Vec<(usize, Ddpm, f64)>,
+        conditions: Vec<Condition>,
+        cache_factor: usize,
+    ) -> ModelSet {
+        ModelSet {
+            robot,
+            models,
+            conditions,
+            cache_factor,
+        }
+    }
+
+    /// Samples `cache_factor`·n₀ primitives for `problem` (each model its fraction, asked for a
+    /// best-cost solution with windows spread over rel_loc ∈ [0, 1]) in an order where every
+    /// prefix has the configured mix, and measures how long that took.
+    pub fn source(&self, problem: &Problem, n0: usize, seed: u64) -> DiffusionSource {
+        let clock = Instant::now();
+        let features = ProblemFeatures::of(problem);
+        let total = self.cache_factor.max(1) * n0.max(1);
+        let mut cache: Vec<Primitive> = Vec::with_capacity(total);
+        for (slot, (length, model, fraction)) in self.models.iter().enumerate() {
+            let wanted = (fraction * total as f64).round() as usize;
+            if wanted == 0 {
+                continue;
+            }
+            let drawn = (wanted as f64 * OVERSAMPLE).ceil() as usize + 4;
+            let conditions: Vec<Vec<f32>> = (0..drawn)
+                .map(|j| {
+                    let rel_loc = j as f64 / (drawn - 1).max(1) as f64;
+                    features.values(rel_loc).vector(&self.conditions)
+                })
+                .collect();
+            let mut rng = rng_for(derive_seed(seed, &[slot as u64]), 0);
+            let samples = model.sample(&conditions, &mut rng).unwrap_or_default();
+            cache.extend(
+                samples
+                    .iter()
+                    .filter_map(|s| decode_sample(self.robot.as_ref(), s, *length))
+                    .take(wanted),
+            );
+        }
+        cache.shuffle(&mut rng_for(derive_seed(seed, &[u64::MAX]), 0));
+        DiffusionSource {
+            cache,
+            inference_s: clock.elapsed().as_secs_f64(),
+        }
+    }
+}
+
+/// Primitives sampled for one problem; iteration i gets the first n_i of them.
+pub struct DiffusionSource {
+    cache: Vec<Primitive>,
+    /// Time spent sampling and decoding (s): reported apart from planning time.
+    pub inference_s: f64,
+}
+
+impl DiffusionSource {
+    /// Number of cached primitives.
+    pub fn len(&self) -> usize {
+        self.cache.len()
+    }
+
+    /// True when no sample decoded to a valid primitive.
+    pub fn is_empty(&self) -> bool {
+        self.cache.is_empty()
+    }
+}
+
+impl PrimitiveSource for DiffusionSource {
+    fn primitives(&mut self, _iteration: usize, count: usize) -> Vec<Primitive> {
+        self.cache[..count.min(self.cache.len())].to_vec()
+    }
+}

@@ -1,0 +1,215 @@
+//! Training end to end on the tiny dataset: checkpoints, metrics, resume, the diffusion source
+//! (exact, canonical primitives), `plan --model`, and clear errors for mismatched checkpoints.
+
+mod common;
+
+use common::{dbtrain, repo, scratch};
+use dbtrain::dataset::{DatasetConfig, Shard};
+use dbtrain::diffusion::{ModelSet, TrainConfig, checkpoint_dir, train};
+use dbtrain::problem::Problem;
+use dbtrain::robot::robot_by_name;
+use polars::prelude::*;
+
+fn losses(run: &std::path::Path) -> Vec<f64> {
+    let frame = ParquetReader::new(std::fs::File::open(run.join("metrics.parquet")).unwrap())
+        .finish()
+        .unwrap();
+    frame
+        .column("loss")
+        .unwrap()
+        .f64()
+        .unwrap()
+        .into_no_null_iter()
+        .collect()
+}
+
+#[test]
+fn tiny_training_checkpoints_resumes_and_feeds_the_planner() {
+    let dir = scratch("train");
+    let dataset_dir = dir.join("dataset");
+    let dataset = DatasetConfig::load(&repo("configs/dataset/tiny.toml")).unwrap();
+    dbtrain::dataset::run(&dataset, &dataset_dir, Shard::ALL, false).unwrap();
+    let mut config = TrainConfig::load(&repo("configs/train/tiny.toml")).unwrap();
+    config.dataset = dataset_dir.clone();
+    config.dataset_config = None;
+
+    // 20 epochs at once, and 10 + 10 with a resume in between: the same losses, bit for bit.
+    let whole = dir.join("whole");
+    let summary = train(&config, &whole, false).unwrap();
+    assert_eq!(summary.epochs, 20);
+    assert!(summary.best.is_some() && summary.samples_per_s > 0.0);
+    for file in [
+        "metrics.parquet",
+        "training.svg",
+        "state.json",
+        "baseline.json",
+        "config.toml",
+    ] {
+        assert!(whole.join(file).exists(), "{file}");
+    }
+    let svg = std::fs::read_to_string(whole.join("training.svg")).unwrap();
+    assert!(
+        svg.contains("<svg") && svg.contains("polyline"),
+        "a real plot"
+    );
+    let halves = dir.join("halves");
+    let mut short = config.clone();
+    short.training.epochs = 10;
+    assert_eq!(train(&short, &halves, false).unwrap().epochs, 10);
+    assert_eq!(train(&config, &halves, false).unwrap().epochs, 20);
+    let (a, b) = (losses(&whole), losses(&halves));
+    assert_eq!(a.len(), 20 * config.lengths.len());
+    assert_eq!(a, b, "resumed training repeats the uninterrupted one");
+    let mut other = config.clone();
+    other.model.hidden = 32;
+    let error = train(&other, &whole, false).unwrap_err().to_string();
+    assert!(error.contains("different config"), "{error}");
+
+    // The source: exact, canonical, within bounds; the same seed gives the same primitives.
+    let robot: std::sync::Arc<dyn dbtrain::robot::Robot> =
+        robot_by_name("unicycle1_v0").unwrap().into();
+    let models = ModelSet::load(&whole, robot.clone()).unwrap();
+    let problem = Problem::load(&dataset_dir.join("instances/0000.yaml")).unwrap();
+    let source = models.source(&problem, 100, 3);
+    assert!(
+        source.len() >= 400,
+        "most of 5 x 100 samples decode: {}",
+        source.len()
+    );
+    let mut first = source;
+    use dbtrain::planner::PrimitiveSource;
+    let primitives = first.primitives(0, 10_000);
+    for p in &primitives {
+        assert_eq!((p.start()[0], p.start()[1]), (0.0, 0.0));
+        assert!(p.dynamics_error(robot.as_ref()) <= 1e-12);
+        for k in 0..p.len() {
+            assert_eq!(robot.control_violation(p.action(k)), 0.0);
+        }
+    }
+    let again = models.source(&problem, 100, 3).primitives(0, 10_000);
+    assert!(primitives == again, "same seed, same samples");
+
+    // Mismatched checkpoints: another robot, another length, a truncated file.
+    let car: std::sync::Arc<dyn dbtrain::robot::Robot> = robot_by_name("car1_v0").unwrap().into();
+    let error = ModelSet::load(&whole, car).err().unwrap().to_string();
+    assert!(error.contains("car1_v0"), "{error}");
+    let swapped = dir.join("swapped");
+    copy_dir(&whole, &swapped);
+    std::fs::remove_dir_all(checkpoint_dir(&swapped, 10, true)).unwrap();
+    copy_dir(
+        &checkpoint_dir(&whole, 5, true),
+        &checkpoint_dir(&swapped, 10, true),
+    );
+    let error = format!(
+        "{:#}",
+        ModelSet::load(&swapped, robot.clone()).err().unwrap()
+    );
+    assert!(error.contains("length 5"), "{error}");
+    let broken = dir.join("broken");
+    copy_dir(&whole, &broken);
+    let weights = checkpoint_dir(&broken, 5, true).join("model.bin");
+    let bytes = std::fs::read(&weights).unwrap();
+    std::fs::write(&weights, &bytes[..bytes.len() / 2]).unwrap();
+    let error = format!(
+        "{:#}",
+        ModelSet::load(&broken, robot.clone()).err().unwrap()
+    );
+    assert!(error.contains("model.bin"), "{error}");
+
+    // plan --model: primitives from the models, a checked solution, no panic.
+    let out = dir.join("solution.yaml");
+    let problem_path = dataset_dir.join("instances/0000.yaml");
+    let output = dbtrain(&[
+        "plan",
+        "--problem",
+        problem_path.to_str().unwrap(),
+        "--model",
+        whole.to_str().unwrap(),
+        "--time-limit",
+        "5",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    let stderr = String::from_utf8_lossy(&output.stderr);
+    assert!(stderr.contains("sampled"), "{stderr}");
+    if output.status.success() {
+        let check = dbtrain(&[
+            "check",
+            "--problem",
+            problem_path.to_str().unwrap(),
+            "--solution",
+            out.to_str().unwrap(),
+        ]);
+        assert!(
+            check.status.success(),
+            "{}",
+            String::from_utf8_lossy(&check.stdout)
+        );
+    } else {
+        assert_eq!(output.status.code(), Some(1), "{stderr}");
+    }
+}
+
+fn copy_dir(from: &std::path::Path, to: &std::path::Path) {
+    std::fs::create_dir_all(to).unwrap();
+    for entry in std::fs::read_dir(from).unwrap() {
+        let entry = entry.unwrap();
+        let target = to.join(entry.file_name());
+        if entry.file_type().unwrap().is_dir() {
+            copy_dir(&entry.path(), &target);
+        } else {
+            std::fs::copy(entry.path(), target).unwrap();
+        }
+    }
+}
+
+#[test]
+fn bad_train_configs_name_the_field() {
+    let dir = scratch("train-bad");
+    let text = std::fs::read_to_string(repo("configs/train/tiny.toml")).unwrap();
+    let cases = [
+        (
+            text.replace("robot = \"unicycle1_v0\"", "robot = \"rocket\""),
+            "robot",
+        ),
+        (
+            text.replace("lengths = [5, 10, 15, 20]", "lengths = []"),
+            "lengths",
+        ),
+        (text.replace("epochs = 20", "epochs = 0"), "training"),
+        (
+            text.replace("learning_rate = 2e-3", "learning_rate = -1.0"),
+            "learning_rate",
+        ),
+        (
+            text.replace("hidden = 64", "hidden = 64\nwidth = 3"),
+            "width",
+        ),
+    ];
+    for (i, (body, field)) in cases.iter().enumerate() {
+        let path = dir.join(format!("bad{i}.toml"));
+        std::fs::write(&path, body).unwrap();
+        let output = dbtrain(&["train", "--config", path.to_str().unwrap()]);
+        let stderr = String::from_utf8_lossy(&output.stderr);
+        assert_eq!(output.status.code(), Some(2), "{field}: {stderr}");
+        assert!(stderr.contains(field), "{field}: {stderr}");
+    }
+    // A dataset folder that does not exist, with no dataset config to build it from.
+    let path = dir.join("nodata.toml");
+    std::fs::write(
+        &path,
+        text.replace("data/datasets/tiny", "/nonexistent/ds")
+            .replace("dataset_config = \"configs/dataset/tiny.toml\"\n", ""),
+    )
+    .unwrap();
+    let output = dbtrain(&[
+        "train",
+        "--config",
+        path.to_str().unwrap(),
+        "--out",
+        dir.join("run").to_str().unwrap(),
+    ]);
+    let stderr = String::from_utf8_lossy(&output.stderr);
+    assert_eq!(output.status.code(), Some(2), "{stderr}");
+    assert!(stderr.contains("/nonexistent/ds"), "{stderr}");
+}
