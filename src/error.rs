@@ -33,6 +33,23 @@ impl InputError {
         }
     }
 
+    /// The same error with `prefix` before its field name (for a section nested in a file,
+    /// e.g. `planner.`); other errors unchanged.
+    pub fn in_section(self, prefix: &str) -> Self {
+        match self {
+            InputError::Field {
+                file,
+                field,
+                message,
+            } => InputError::Field {
+                file,
+                field: format!("{prefix}{field}"),
+                message,
+            },
+            other => other,
+        }
+    }
+
     /// An I/O error on `path`.
     pub fn io(path: &Path, source: std::io::Error) -> Self {
         InputError::Io {

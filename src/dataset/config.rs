@@ -181,17 +181,8 @@ fn resolve_planner(
                 file: file.to_string(),
                 message: format!("[planner]: {e}"),
             })?;
-    params.validate(file).map_err(|e| match e {
-        InputError::Field {
-            file,
-            field,
-            message,
-        } => InputError::Field {
-            file,
-            field: format!("planner.{field}"),
-            message,
-        },
-        other => other,
-    })?;
+    params
+        .validate(file)
+        .map_err(|e| e.in_section("planner."))?;
     Ok(params)
 }
