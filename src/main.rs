@@ -139,7 +139,11 @@ enum Command {
         #[arg(long, value_name = "M")]
         min_separation: Option<f64>,
     },
-    /// Solve random instances and cut the solutions into a Parquet training dataset. [not built yet]
+    /// Build a training dataset (paper §V.A): random instances solved by kMP-db-A* (several
+    /// repeats, each with its own baseline library draw), every solution cut into windows of the
+    /// configured lengths, written as one Parquet file per length plus instances.parquet and
+    /// manifest.toml. Resumable (finished instances are kept in parts/), --shard i/N for many
+    /// machines, `dataset merge` to combine the shards' parts.
     Dataset {
         /// `merge`: only combine the part files (of every shard) into the dataset files.
         #[arg(value_enum)]
