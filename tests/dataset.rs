@@ -215,7 +215,13 @@ fn bad_configs_name_the_field() {
 
 #[test]
 fn every_shipped_dataset_config_loads() {
-    for robot in ["unicycle1_v0", "unicycle2_v0", "car1_v0", "tiny"] {
+    for robot in [
+        "unicycle1_v0",
+        "unicycle2_v0",
+        "car1_v0",
+        "unicycle1_v0_medium",
+        "tiny",
+    ] {
         let config = DatasetConfig::load(&repo(&format!("configs/dataset/{robot}.toml")))
             .unwrap_or_else(|e| panic!("{robot}: {e}"));
         assert!(

@@ -213,3 +213,21 @@ fn bad_train_configs_name_the_field() {
     assert_eq!(output.status.code(), Some(2), "{stderr}");
     assert!(stderr.contains("/nonexistent/ds"), "{stderr}");
 }
+
+#[test]
+fn every_shipped_train_config_loads() {
+    for name in [
+        "unicycle1_v0",
+        "unicycle2_v0",
+        "car1_v0",
+        "unicycle1_v0_medium",
+        "tiny",
+    ] {
+        let config = TrainConfig::load(&repo(&format!("configs/train/{name}.toml")))
+            .unwrap_or_else(|e| panic!("{name}: {e}"));
+        assert!(
+            config.dataset_config.is_some(),
+            "{name}: builds its dataset"
+        );
+    }
+}
