@@ -1,4 +1,4 @@
-"""Summarizes scripts/heldout_unicycle1.sh: per arm success, medians of the time to the first
+"""Summarizes scripts/heldout_compare.sh: per arm success, medians of the time to the first
 solution and of the first and best costs (solved trials), and the paper's regrets of the model
 against the baseline's per-instance medians. A trial without a solution file counts as failed."""
 import os

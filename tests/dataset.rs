@@ -220,6 +220,7 @@ fn every_shipped_dataset_config_loads() {
         "unicycle2_v0",
         "car1_v0",
         "unicycle1_v0_medium",
+        "car1_v0_medium",
         "tiny",
     ] {
         let config = DatasetConfig::load(&repo(&format!("configs/dataset/{robot}.toml")))

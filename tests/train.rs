@@ -221,6 +221,7 @@ fn every_shipped_train_config_loads() {
         "unicycle2_v0",
         "car1_v0",
         "unicycle1_v0_medium",
+        "car1_v0_medium",
         "tiny",
     ] {
         let config = TrainConfig::load(&repo(&format!("configs/train/{name}.toml")))
