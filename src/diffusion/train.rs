@@ -772,6 +772,24 @@ fn write_metrics(metrics: &[Metric], path: &Path) -> anyhow::Result<()> {
     Ok(())
 }
 
+/// A chart builder for one panel of the training plot, with its title and axis label room when
+/// a font is available.
+fn panel<'a, 'b, DB: plotters::prelude::DrawingBackend>(
+    area: &'a plotters::prelude::DrawingArea<DB, plotters::coord::Shift>,
+    title: &str,
+    text: bool,
+) -> plotters::prelude::ChartBuilder<'a, 'b, DB> {
+    let mut chart = plotters::prelude::ChartBuilder::on(area);
+    chart.margin(15);
+    if text {
+        chart
+            .caption(title, ("sans-serif", 18))
+            .x_label_area_size(30)
+            .y_label_area_size(50);
+    }
+    chart
+}
+
 /// The loss of every length and the planner score over the epochs, as SVG.
 fn plot(state: &State, path: &Path) -> anyhow::Result<()> {
     use plotters::prelude::*;
@@ -792,15 +810,7 @@ fn plot(state: &State, path: &Path) -> anyhow::Result<()> {
         let (lo, hi) = losses
             .iter()
             .fold((f64::INFINITY, 0.0f64), |(a, b), &v| (a.min(v), b.max(v)));
-        let mut chart = ChartBuilder::on(&top);
-        chart.margin(15);
-        if text {
-            chart
-                .caption("training loss (ε MSE) per length", ("sans-serif", 18))
-                .x_label_area_size(30)
-                .y_label_area_size(50);
-        }
-        let mut chart = chart
+        let mut chart = panel(&top, "training loss (ε MSE) per length", text)
             .build_cartesian_2d(0.0..last, (lo.min(hi) * 0.9..hi.max(lo) * 1.1).log_scale())
             .map_err(crate::render::plot_error)?;
         if text {
@@ -847,20 +857,13 @@ fn plot(state: &State, path: &Path) -> anyhow::Result<()> {
         let (slo, shi) = values.fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), v| {
             (a.min(v), b.max(v))
         });
-        let mut chart = ChartBuilder::on(&bottom);
-        chart.margin(15);
-        if text {
-            chart
-                .caption(
-                    "planner score on the validation set (baseline dashed)",
-                    ("sans-serif", 18),
-                )
-                .x_label_area_size(30)
-                .y_label_area_size(50);
-        }
-        let mut chart = chart
-            .build_cartesian_2d(0.0..last, (slo - 0.5)..(shi + 0.5))
-            .map_err(crate::render::plot_error)?;
+        let mut chart = panel(
+            &bottom,
+            "planner score on the validation set (baseline dashed)",
+            text,
+        )
+        .build_cartesian_2d(0.0..last, (slo - 0.5)..(shi + 0.5))
+        .map_err(crate::render::plot_error)?;
         if text {
             chart
                 .configure_mesh()
