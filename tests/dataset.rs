@@ -177,18 +177,7 @@ fn bad_configs_name_the_field() {
             "instance.density_range",
         ),
     ];
-    for (i, (body, field)) in cases.iter().enumerate() {
-        let path = dir.join(format!("bad{i}.toml"));
-        std::fs::write(&path, body).unwrap();
-        let output = dbtrain(&["dataset", "--config", path.to_str().unwrap()]);
-        let stderr = String::from_utf8_lossy(&output.stderr);
-        assert_eq!(output.status.code(), Some(2), "{field}: {stderr}");
-        assert!(stderr.contains(field), "{field}: {stderr}");
-        assert!(
-            stderr.contains(&format!("bad{i}.toml")),
-            "names the file: {stderr}"
-        );
-    }
+    common::assert_configs_rejected("dataset", &dir, &cases);
     // An output folder that cannot be created (below a regular file).
     let blocker = dir.join("file");
     std::fs::write(&blocker, "x").unwrap();

@@ -186,14 +186,7 @@ fn bad_train_configs_name_the_field() {
             "width",
         ),
     ];
-    for (i, (body, field)) in cases.iter().enumerate() {
-        let path = dir.join(format!("bad{i}.toml"));
-        std::fs::write(&path, body).unwrap();
-        let output = dbtrain(&["train", "--config", path.to_str().unwrap()]);
-        let stderr = String::from_utf8_lossy(&output.stderr);
-        assert_eq!(output.status.code(), Some(2), "{field}: {stderr}");
-        assert!(stderr.contains(field), "{field}: {stderr}");
-    }
+    common::assert_configs_rejected("train", &dir, &cases);
     // A dataset folder that does not exist, with no dataset config to build it from.
     let path = dir.join("nodata.toml");
     std::fs::write(

@@ -81,3 +81,20 @@ pub fn median_min_max(mut v: Vec<f64>) -> (f64, f64, f64) {
     };
     (median, v[0], v[n - 1])
 }
+
+/// Writes each case's config text to `dir` and checks that `dbtrain <command> --config` rejects
+/// it with exit status 2 and a message naming the expected word (the field) and the file.
+pub fn assert_configs_rejected(command: &str, dir: &Path, cases: &[(String, &str)]) {
+    for (i, (body, field)) in cases.iter().enumerate() {
+        let path = dir.join(format!("bad{i}.toml"));
+        std::fs::write(&path, body).expect("scratch dir is writable");
+        let output = dbtrain(&[command, "--config", path.to_str().expect("utf-8 path")]);
+        let stderr = String::from_utf8_lossy(&output.stderr);
+        assert_eq!(output.status.code(), Some(2), "{field}: {stderr}");
+        assert!(stderr.contains(field), "{field}: {stderr}");
+        assert!(
+            stderr.contains(&format!("bad{i}.toml")),
+            "names the file: {stderr}"
+        );
+    }
+}
