@@ -8,7 +8,7 @@ use std::time::Instant;
 use anyhow::Context;
 use rand::seq::SliceRandom;
 
-use super::layout::{Condition, ProblemFeatures, decode_sample};
+use super::layout::{Condition, ProblemFeatures, condition_len, decode_sample, sample_len};
 use super::{Ddpm, TrainConfig};
 use crate::planner::PrimitiveSource;
 use crate::primitive::Primitive;
@@ -53,6 +53,17 @@ impl ModelSet {
             };
             let (model, meta) = Ddpm::load(&dir)?;
             super::train::check_meta(&meta, robot.name(), length, &dir)?;
+            let dims = (model.config().sample_dim, model.config().condition_dim);
+            let expected = (
+                sample_len(robot.as_ref(), length),
+                condition_len(robot.as_ref(), &config.conditions),
+            );
+            if dims != expected {
+                anyhow::bail!(
+                    "{}: the model takes samples and conditions of {dims:?} values, the run's config asks for {expected:?}",
+                    dir.display()
+                );
+            }
             models.push((length, model, fraction));
         }
         Ok(ModelSet {
