@@ -6,7 +6,6 @@ use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
 use anyhow::Context;
-use indicatif::{ProgressBar, ProgressStyle};
 use rayon::prelude::*;
 
 use crate::error::InputError;
@@ -80,10 +79,10 @@ pub fn run_instances(args: &InstancesArgs) -> anyhow::Result<()> {
         .with_context(|| format!("--out: cannot create the folder {}", args.out.display()))?;
 
     let clock = std::time::Instant::now();
-    let bar = ProgressBar::new(args.count as u64);
-    bar.set_style(
-        ProgressStyle::with_template("{msg} [{bar:30}] {pos}/{len} ({elapsed}, eta {eta})")
-            .unwrap_or_else(|_| ProgressStyle::default_bar()),
+    let bar = crate::progress::bar(
+        args.count as u64,
+        true,
+        "{msg} [{bar:30}] {pos}/{len} ({elapsed}, eta {eta})",
     );
     bar.set_message("instances");
     let outcomes: Vec<Outcome> = (0..args.count as u64)

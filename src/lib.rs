@@ -17,6 +17,7 @@ pub mod error;
 pub mod planner;
 pub mod primitive;
 pub mod problem;
+pub mod progress;
 pub mod render;
 pub mod robot;
 pub mod search;

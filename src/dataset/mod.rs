@@ -17,7 +17,6 @@ use std::sync::atomic::{AtomicUsize, Ordering};
 use std::time::Instant;
 
 use anyhow::Context;
-use indicatif::{ProgressBar, ProgressStyle};
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
@@ -30,6 +29,7 @@ use crate::error::{InputError, write_atomic};
 use crate::planner::{LibrarySource, plan};
 use crate::primitive::{PrimitiveLibrary, RolloutConfig, rollout_library};
 use crate::problem::{AnytimeSolution, generate_instance};
+use crate::progress;
 use crate::robot::Robot;
 use crate::seed::{derive_seed, rng_for};
 
@@ -158,14 +158,10 @@ pub fn run(
             })
             .collect()
     };
-    let bar = if progress {
-        ProgressBar::new(pending.len() as u64)
-    } else {
-        ProgressBar::hidden()
-    };
-    bar.set_style(
-        ProgressStyle::with_template("{prefix} [{bar:30}] {pos}/{len} instances {msg} (ETA {eta})")
-            .unwrap_or_else(|_| ProgressStyle::default_bar()),
+    let bar = progress::bar(
+        pending.len() as u64,
+        progress,
+        "{prefix} [{bar:30}] {pos}/{len} instances {msg} (ETA {eta})",
     );
     bar.set_prefix(format!("dataset {}", config.name));
     let (done, solved) = (AtomicUsize::new(0), AtomicUsize::new(0));

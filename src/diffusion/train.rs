@@ -10,7 +10,6 @@ use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
 use anyhow::Context;
-use indicatif::{ProgressBar, ProgressStyle};
 use polars::prelude::*;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
@@ -25,6 +24,7 @@ use crate::error::{InputError, read_text, write_atomic};
 use crate::planner::{LibrarySource, PlannerParams, PrimitiveSource, default_params, plan};
 use crate::primitive::{RolloutConfig, rollout_library};
 use crate::problem::{Problem, generate_instance};
+use crate::progress;
 use crate::robot::{Robot, robot_by_name};
 use crate::seed::{derive_seed, rng_for};
 
@@ -641,16 +641,10 @@ pub fn train(config: &TrainConfig, run: &Path, progress: bool) -> anyhow::Result
         );
     }
     let total = config.training.epochs;
-    let bar = if progress {
-        ProgressBar::new(total as u64)
-    } else {
-        ProgressBar::hidden()
-    };
-    bar.set_style(
-        ProgressStyle::with_template(
-            "train {prefix} [{bar:30}] epoch {pos}/{len} {msg} (ETA {eta})",
-        )
-        .unwrap_or_else(|_| ProgressStyle::default_bar()),
+    let bar = progress::bar(
+        total as u64,
+        progress,
+        "train {prefix} [{bar:30}] epoch {pos}/{len} {msg} (ETA {eta})",
     );
     bar.set_prefix(config.name.clone());
     bar.set_position(state.epoch as u64);

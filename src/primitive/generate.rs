@@ -1,6 +1,6 @@
 //! Baseline primitive generation by random rollouts, and coverage ordering.
 
-use indicatif::{ProgressBar, ProgressStyle};
+use indicatif::ProgressBar;
 use rand::RngExt;
 use rayon::prelude::*;
 
@@ -123,14 +123,10 @@ pub fn rollout_library(
 
 /// A progress bar over candidate primitives (hidden unless `progress`).
 pub(super) fn candidate_bar(progress: bool, wanted: usize, message: &'static str) -> ProgressBar {
-    let bar = if progress {
-        ProgressBar::new(wanted as u64)
-    } else {
-        ProgressBar::hidden()
-    };
-    bar.set_style(
-        ProgressStyle::with_template("{msg} [{bar:30}] {pos}/{len} candidates ({elapsed})")
-            .unwrap_or_else(|_| ProgressStyle::default_bar()),
+    let bar = crate::progress::bar(
+        wanted as u64,
+        progress,
+        "{msg} [{bar:30}] {pos}/{len} candidates ({elapsed})",
     );
     bar.set_message(message);
     bar

@@ -1,0 +1,122 @@
+//! Progress of long commands: a live bar on a terminal, and a plain line every minute when
+//! stderr is a file, so that the log of a batch job (a Slurm array, a Kubernetes Job) shows how
+//! far it is and when it will end.
+
+use std::io::IsTerminal;
+use std::time::Duration;
+
+use indicatif::{ProgressBar, ProgressStyle};
+
+/// How often a log line is written when stderr is not a terminal.
+const LOG_EVERY: Duration = Duration::from_secs(60);
+
+/// A progress bar over `len` steps drawn with the indicatif `template`; hidden when not
+/// `enabled`. When enabled but stderr is not a terminal, the bar is hidden and a background
+/// thread writes its prefix, position, message and ETA to stderr every minute until the bar
+/// is finished or dropped.
+pub fn bar(len: u64, enabled: bool, template: &str) -> ProgressBar {
+    let terminal = std::io::stderr().is_terminal();
+    let bar = if enabled && terminal {
+        ProgressBar::new(len)
+    } else {
+        ProgressBar::hidden()
+    };
+    bar.set_length(len);
+    bar.set_style(
+        ProgressStyle::with_template(template).unwrap_or_else(|_| ProgressStyle::default_bar()),
+    );
+    if enabled && !terminal {
+        spawn_logger(&bar);
+    }
+    bar
+}
+
+/// Writes a line about `bar` to stderr every `LOG_EVERY` while it lives and is not finished.
+fn spawn_logger(bar: &ProgressBar) {
+    let weak = bar.downgrade();
+    let spawned = std::thread::Builder::new()
+        .name("progress-log".into())
+        .spawn(move || {
+            let tick = Duration::from_secs(1);
+            let mut waited = Duration::ZERO;
+            loop {
+                std::thread::sleep(tick);
+                waited += tick;
+                let Some(bar) = weak.upgrade() else { return };
+                if bar.is_finished() {
+                    return;
+                }
+                if waited >= LOG_EVERY {
+                    waited = Duration::ZERO;
+                    eprintln!("{}", log_line(&bar));
+                }
+            }
+        });
+    // Without the thread the job still runs, only without log lines.
+    if let Err(error) = spawned {
+        eprintln!("note: no progress log lines ({error})");
+    }
+}
+
+/// `prefix pos/len (pct%) message, elapsed …, ETA …` for a log file.
+fn log_line(bar: &ProgressBar) -> String {
+    let (pos, len) = (bar.position(), bar.length().unwrap_or(0));
+    let percent = if len > 0 {
+        100.0 * pos as f64 / len as f64
+    } else {
+        0.0
+    };
+    let mut line = String::new();
+    let prefix = bar.prefix();
+    if !prefix.is_empty() {
+        line.push_str(&prefix);
+        line.push(' ');
+    }
+    line.push_str(&format!("{pos}/{len} ({percent:.0}%)"));
+    let message = bar.message();
+    if !message.is_empty() {
+        line.push_str(&format!(" {message}"));
+    }
+    line.push_str(&format!(
+        ", elapsed {}, ETA {}",
+        minutes(bar.elapsed()),
+        minutes(bar.eta())
+    ));
+    line
+}
+
+/// A duration as `1h02m`, `3m05s` or `12s`.
+fn minutes(d: Duration) -> String {
+    let s = d.as_secs();
+    match s {
+        0..=59 => format!("{s}s"),
+        60..=3599 => format!("{}m{:02}s", s / 60, s % 60),
+        _ => format!("{}h{:02}m", s / 3600, (s % 3600) / 60),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn durations_read_naturally() {
+        assert_eq!(minutes(Duration::from_secs(12)), "12s");
+        assert_eq!(minutes(Duration::from_secs(185)), "3m05s");
+        assert_eq!(minutes(Duration::from_secs(3720)), "1h02m");
+    }
+
+    #[test]
+    fn log_line_names_the_job_its_position_and_message() {
+        let bar = bar(200, false, "{pos}");
+        bar.set_prefix("dataset u1");
+        bar.set_position(50);
+        bar.set_message("solved 48/50");
+        let line = log_line(&bar);
+        assert!(
+            line.starts_with("dataset u1 50/200 (25%) solved 48/50, elapsed "),
+            "{line}"
+        );
+        assert!(line.contains("ETA "), "{line}");
+    }
+}
