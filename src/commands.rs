@@ -389,10 +389,11 @@ pub fn train(config: &Path, out: Option<&Path>) -> anyhow::Result<()> {
         .map(|(score, epoch)| format!("best score {score:.2} at epoch {epoch}"))
         .unwrap_or_else(|| "no score yet".into());
     eprintln!(
-        "trained {} epochs in {:.1} s ({:.0} samples/s); {best}, baseline {:.2}; wrote {}",
+        "trained {} epochs in {:.1} s ({:.0} samples/s in gradient steps, {:.1} s in planner evaluations); {best}, baseline {:.2}; wrote {}",
         summary.epochs,
         summary.wall_s,
         summary.samples_per_s,
+        summary.evaluation_s,
         summary.baseline_score,
         summary.run.display()
     );

@@ -425,8 +425,12 @@ pub struct TrainSummary {
     pub best: Option<(f64, usize)>,
     /// The baseline's score on the validation set.
     pub baseline_score: f64,
-    /// Training samples per second (all lengths, this run's epochs only).
+    /// Training samples per second of gradient-step time (all lengths together, this run's
+    /// epochs only; the planner evaluations are not counted).
     pub samples_per_s: f64,
+    /// Time spent in the planner evaluations of this run: the baseline (when not cached) and
+    /// every scoring round (s).
+    pub evaluation_s: f64,
     /// Wall time of this run (s).
     pub wall_s: f64,
 }
@@ -601,7 +605,9 @@ pub fn train(config: &TrainConfig, run: &Path, progress: bool) -> anyhow::Result
     let dataset = ensure_dataset(config)?;
     let data = load_data(config, robot.as_ref())?;
     let validation = validation(config, &dataset, robot.clone())?;
+    let baseline_clock = std::time::Instant::now();
     let baseline = baseline_trials(config, &run, &validation, robot.as_ref())?;
+    let mut evaluation_s = baseline_clock.elapsed().as_secs_f64();
     let mut state: State = if resuming {
         serde_json::from_str(&read_text(&state_path)?)
             .with_context(|| format!("{}: unreadable progress file", state_path.display()))?
@@ -649,9 +655,11 @@ pub fn train(config: &TrainConfig, run: &Path, progress: bool) -> anyhow::Result
     bar.set_prefix(config.name.clone());
     bar.set_position(state.epoch as u64);
     let mut samples_done = 0usize;
+    let mut train_s = 0.0;
     while state.epoch < total {
         let block = config.evaluation.every.min(total - state.epoch);
         let start = state.epoch;
+        let block_clock = std::time::Instant::now();
         let losses: Vec<Vec<f32>> = trainers
             .par_iter_mut()
             .zip(&data)
@@ -674,6 +682,7 @@ pub fn train(config: &TrainConfig, run: &Path, progress: bool) -> anyhow::Result
                     .collect::<Result<Vec<f32>, _>>()
             })
             .collect::<Result<_, _>>()?;
+        train_s += block_clock.elapsed().as_secs_f64();
         samples_done += block * data.iter().map(|d| d.samples.len()).sum::<usize>();
         state.epoch += block;
         let models = ModelSet::new(
@@ -688,7 +697,9 @@ pub fn train(config: &TrainConfig, run: &Path, progress: bool) -> anyhow::Result
             config.sampling.cache_factor,
         );
         let n0 = validation.params.primitives;
+        let evaluation_clock = std::time::Instant::now();
         let trials = validation.trials(|problem, seed| Box::new(models.source(problem, n0, seed)));
+        evaluation_s += evaluation_clock.elapsed().as_secs_f64();
         let value = score(&trials, &baseline);
         for (e, _) in (0..block).enumerate() {
             for (d, l) in data.iter().zip(&losses) {
@@ -733,7 +744,8 @@ pub fn train(config: &TrainConfig, run: &Path, progress: bool) -> anyhow::Result
         epochs: state.epoch,
         best: state.best_score.zip(state.best_epoch),
         baseline_score: state.baseline_score,
-        samples_per_s: samples_done as f64 / wall_s.max(1e-9),
+        samples_per_s: samples_done as f64 / train_s.max(1e-9),
+        evaluation_s,
         wall_s,
     })
 }
