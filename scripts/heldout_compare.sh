@@ -1,18 +1,22 @@
 #!/usr/bin/env bash
-# Model vs baseline on 10 held-back random instances x 10 seeds (until `dbtrain bench` exists), for
-# ROBOT (default unicycle1_v0): trains configs/train/ROBOT_medium.toml (and builds its dataset) if
-# missing, then plans every trial with the default 2000-primitive library and with the models, 5 s and
-# 4 iterations each, two trials at a time. Prints success, median time to first solution, first and
-# best cost, and the median regrets.
-#   scripts/heldout_compare.sh car1_v0
+# Model vs baseline on 10 held-back random instances x 10 seeds (until `dbtrain bench` exists), for the
+# training config NAME (configs/train/NAME.toml, default unicycle1_v0_medium): trains it (and builds its
+# dataset) if runs/NAME is missing, then plans every trial with the default 2000-primitive library and
+# with the models, 5 s and 4 iterations each, two trials at a time. Prints success, median time to first
+# solution, first and best cost, and the median regrets.
+#   scripts/heldout_compare.sh car1_v0_medium
+#   scripts/heldout_compare.sh unicycle1_v0      # the default models on the default dataset
 set -euo pipefail
 cd "$(dirname "$0")/.."
 bin=target/release/dbtrain
 cargo build --release --quiet
-robot=${1:-unicycle1_v0}
-run=runs/${robot}_medium
-[ -f "$run/state.json" ] || "$bin" train --config "configs/train/${robot}_medium.toml"
-out=data/heldout_$robot
+name=${1:-unicycle1_v0_medium}
+train_config=configs/train/$name.toml
+[ -f "$train_config" ] || { echo "no training config $train_config" >&2; exit 2; }
+robot=$(sed -n 's/^robot *= *"\(.*\)".*/\1/p' "$train_config")
+run=runs/$name
+[ -f "$run/state.json" ] || "$bin" train --config "$train_config"
+out=data/heldout_$name
 mkdir -p "$out"
 "$bin" instances --robot "$robot" --count 10 --seed 777 --out "$out/instances"
 config="$out/planner.toml"
