@@ -22,4 +22,5 @@ pub mod render;
 pub mod robot;
 pub mod search;
 pub mod seed;
+pub mod stats;
 pub mod trajopt;

@@ -273,14 +273,13 @@ fn solve_instance(
             }
         }
     }
-    firsts.sort_by(f64::total_cmp);
     let stats = InstanceStats {
         instance: index as u32,
         solved: repeats_solved > 0,
         repeats_solved,
         repeats: config.repeats as u32,
         best_cost: best.is_finite().then_some(best),
-        time_to_first_s: median(&firsts),
+        time_to_first_s: crate::stats::median(&firsts),
         solutions: solutions.len() as u32,
         rows: rows.len() as u32,
         width: generation.width,
@@ -295,14 +294,6 @@ fn solve_instance(
         stats,
         rows,
     })
-}
-
-fn median(sorted: &[f64]) -> Option<f64> {
-    match sorted.len() {
-        0 => None,
-        n if n % 2 == 1 => Some(sorted[n / 2]),
-        n => Some(0.5 * (sorted[n / 2 - 1] + sorted[n / 2])),
-    }
 }
 
 /// The manifest: what the dataset holds and how it was made.

@@ -27,6 +27,7 @@ use crate::problem::{Problem, generate_instance};
 use crate::progress;
 use crate::robot::{Robot, robot_by_name};
 use crate::seed::{derive_seed, rng_for};
+use crate::stats::median;
 
 /// The network's shape (the dimensions come from the robot and the length).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -353,16 +354,6 @@ impl Validation {
     }
 }
 
-fn median(mut v: Vec<f64>) -> Option<f64> {
-    v.retain(|x| x.is_finite());
-    v.sort_by(f64::total_cmp);
-    match v.len() {
-        0 => None,
-        n if n % 2 == 1 => Some(v[n / 2]),
-        n => Some(0.5 * (v[n / 2 - 1] + v[n / 2])),
-    }
-}
-
 /// The score of `trials` against the baseline's on the same set: 10 × success rate, minus the
 /// median over solved trials of duration / baseline median duration on that instance, minus the
 /// same for the best cost (a ratio of 2 where nothing is comparable). Higher is better; the
@@ -370,20 +361,20 @@ fn median(mut v: Vec<f64>) -> Option<f64> {
 pub fn score(trials: &[Trial], baseline: &[Trial]) -> f64 {
     let per_instance = |f: fn(&Trial) -> f64, instance: usize| {
         median(
-            baseline
+            &baseline
                 .iter()
                 .filter(|t| t.solved && t.instance == instance)
                 .map(f)
-                .collect(),
+                .collect::<Vec<_>>(),
         )
     };
     let ratios = |f: fn(&Trial) -> f64| {
         median(
-            trials
+            &trials
                 .iter()
                 .filter(|t| t.solved)
                 .filter_map(|t| per_instance(f, t.instance).map(|b| f(t) / b.max(1e-9)))
-                .collect(),
+                .collect::<Vec<_>>(),
         )
         .unwrap_or(2.0)
     };

@@ -71,15 +71,9 @@ pub fn scratch(name: &str) -> PathBuf {
 }
 
 /// Median, min and max of a non-empty sample (the benchmarks' summary).
-pub fn median_min_max(mut v: Vec<f64>) -> (f64, f64, f64) {
-    v.sort_by(f64::total_cmp);
-    let n = v.len();
-    let median = if n % 2 == 1 {
-        v[n / 2]
-    } else {
-        0.5 * (v[n / 2 - 1] + v[n / 2])
-    };
-    (median, v[0], v[n - 1])
+pub fn median_min_max(v: Vec<f64>) -> (f64, f64, f64) {
+    let s = dbtrain::stats::Spread::of(&v).expect("a non-empty, finite sample");
+    (s.median, s.min, s.max)
 }
 
 /// Writes each case's config text to `dir` and checks that `dbtrain <command> --config` rejects

@@ -1,0 +1,78 @@
+//! Order statistics for reports: medians and quartiles over the finite values of a sample, the
+//! way the benchmarks and the trainer's score summarize trials (failed trials carry no value).
+
+/// The `q`-quantile (0 ≤ q ≤ 1) of the finite values of `values`, linearly interpolated
+/// between order statistics; None when there are none.
+pub fn quantile(values: &[f64], q: f64) -> Option<f64> {
+    let mut v: Vec<f64> = values.iter().copied().filter(|x| x.is_finite()).collect();
+    if v.is_empty() {
+        return None;
+    }
+    v.sort_by(f64::total_cmp);
+    let position = q.clamp(0.0, 1.0) * (v.len() - 1) as f64;
+    let (lo, hi) = (position.floor() as usize, position.ceil() as usize);
+    let w = position - lo as f64;
+    Some((1.0 - w) * v[lo] + w * v[hi])
+}
+
+/// The median of the finite values of `values`; None when there are none.
+pub fn median(values: &[f64]) -> Option<f64> {
+    quantile(values, 0.5)
+}
+
+/// Median and quartiles of a sample: how reports give a value with its spread.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Spread {
+    /// 25 % quantile.
+    pub q1: f64,
+    /// Median.
+    pub median: f64,
+    /// 75 % quantile.
+    pub q3: f64,
+    /// Smallest value.
+    pub min: f64,
+    /// Largest value.
+    pub max: f64,
+    /// Number of finite values.
+    pub count: usize,
+}
+
+impl Spread {
+    /// The spread of the finite values of `values`; None when there are none.
+    pub fn of(values: &[f64]) -> Option<Spread> {
+        Some(Spread {
+            q1: quantile(values, 0.25)?,
+            median: quantile(values, 0.5)?,
+            q3: quantile(values, 0.75)?,
+            min: quantile(values, 0.0)?,
+            max: quantile(values, 1.0)?,
+            count: values.iter().filter(|x| x.is_finite()).count(),
+        })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn medians_of_odd_and_even_samples() {
+        assert_eq!(median(&[3.0, 1.0, 2.0]), Some(2.0));
+        assert_eq!(median(&[4.0, 1.0, 3.0, 2.0]), Some(2.5));
+        assert_eq!(median(&[]), None);
+    }
+
+    #[test]
+    fn non_finite_values_are_ignored() {
+        assert_eq!(median(&[f64::NAN, 5.0, f64::INFINITY, 1.0]), Some(3.0));
+        assert_eq!(median(&[f64::NAN]), None);
+    }
+
+    #[test]
+    fn quartiles_interpolate() {
+        let s = Spread::of(&[1.0, 2.0, 3.0, 4.0, 5.0]).unwrap();
+        assert_eq!((s.min, s.q1, s.median, s.q3, s.max), (1.0, 2.0, 3.0, 4.0, 5.0));
+        assert_eq!(s.count, 5);
+        assert_eq!(quantile(&[0.0, 10.0], 0.25), Some(2.5));
+    }
+}
