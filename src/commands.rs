@@ -399,3 +399,22 @@ pub fn train(config: &Path, out: Option<&Path>) -> anyhow::Result<()> {
     );
     Ok(())
 }
+
+/// `dbtrain bench`: runs (or resumes) the bench of a config in `out` (default
+/// `<model>/bench/<name>/`) and prints its tables.
+pub fn bench(config: &Path, out: Option<&Path>) -> anyhow::Result<()> {
+    let config = crate::bench::BenchConfig::load(config)?;
+    let out = out.map_or_else(|| config.default_out(), Path::to_path_buf);
+    let run = crate::bench::run(&config, &out, true)?;
+    let report = std::fs::read_to_string(run.out.join("report.md")).unwrap_or_default();
+    println!("{report}");
+    eprintln!(
+        "bench: {} trials ({} setting×instance units run now, {} done before) in {:.1} s; wrote {}",
+        run.trials.len(),
+        run.processed,
+        run.skipped,
+        run.wall_s,
+        run.out.display()
+    );
+    Ok(())
+}

@@ -59,6 +59,19 @@ impl InputError {
     }
 }
 
+/// Checks a config's `name` field, which becomes an output folder name: not empty, no path
+/// separators, no leading dot.
+pub fn check_name(file: &str, name: &str) -> Result<(), InputError> {
+    if name.is_empty() || name.contains(['/', '\\']) || name.starts_with('.') {
+        return Err(InputError::field(
+            file,
+            "name",
+            format!("'{name}' cannot be a folder name (no slashes, no leading dot)"),
+        ));
+    }
+    Ok(())
+}
+
 /// Reads a whole text file, naming the path on failure.
 pub fn read_text(path: &Path) -> Result<String, InputError> {
     std::fs::read_to_string(path).map_err(|e| InputError::io(path, e))

@@ -8,6 +8,7 @@
 //! conditioned DDPMs, their training and the diffusion `PrimitiveSource`); `commands` and
 //! `cli_instances` hold the work of the CLI commands.
 
+pub mod bench;
 pub mod check;
 pub mod cli_instances;
 pub mod commands;

@@ -173,8 +173,19 @@ enum Command {
     },
     /// Successive-halving search over training hyperparameters. [not built yet]
     Tune(Pending),
-    /// Baseline vs model benchmark: paper-style tables and plots. [not built yet]
-    Bench(Pending),
+    /// Benchmark a trained run against the baseline (paper §VI): random instances and canonical
+    /// problems × trials, both arms with the same planner seeds, the default planner setting and
+    /// each swept one (n₀, δ₀). Writes <model>/bench/<name>/ with report.md (the paper's tables:
+    /// success, durations, costs and regrets with their quartiles), results.parquet (one row per
+    /// trial) and regret.svg. Resumable: finished setting × instance units are kept in parts/.
+    Bench {
+        /// Bench config (TOML, see configs/bench/).
+        #[arg(long)]
+        config: PathBuf,
+        /// Output folder; default <model>/bench/<name>/.
+        #[arg(long)]
+        out: Option<PathBuf>,
+    },
     /// Draw a problem and, optionally, a solution as SVG or PNG (by the extension of --out).
     Render {
         /// Problem file (dynobench YAML).
@@ -316,7 +327,10 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
             Ok(ExitCode::SUCCESS)
         }
         Command::Tune(_) => pending("tune", 7),
-        Command::Bench(_) => pending("bench", 4),
+        Command::Bench { config, out } => {
+            dbtrain::commands::bench(&config, out.as_deref())?;
+            Ok(ExitCode::SUCCESS)
+        }
     }
 }
 

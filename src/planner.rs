@@ -297,3 +297,28 @@ pub fn default_params(robot: &str) -> PlannerParams {
     };
     toml::from_str(text).unwrap_or_default()
 }
+
+/// The robot's planner defaults with `overrides` (a config's `[planner]` table) applied and
+/// validated; errors name `file` and the `planner.` field.
+pub fn params_with_overrides(
+    robot: &str,
+    overrides: &toml::Table,
+    file: &str,
+) -> Result<PlannerParams, InputError> {
+    let defaults = default_params(robot);
+    let mut table = toml::Table::try_from(defaults).unwrap_or_default();
+    for (key, value) in overrides {
+        table.insert(key.clone(), value.clone());
+    }
+    let params: PlannerParams =
+        toml::Value::Table(table)
+            .try_into()
+            .map_err(|e: toml::de::Error| InputError::Syntax {
+                file: file.to_string(),
+                message: format!("[planner]: {e}"),
+            })?;
+    params
+        .validate(file)
+        .map_err(|e| e.in_section("planner."))?;
+    Ok(params)
+}

@@ -71,7 +71,10 @@ mod tests {
     #[test]
     fn quartiles_interpolate() {
         let s = Spread::of(&[1.0, 2.0, 3.0, 4.0, 5.0]).unwrap();
-        assert_eq!((s.min, s.q1, s.median, s.q3, s.max), (1.0, 2.0, 3.0, 4.0, 5.0));
+        assert_eq!(
+            (s.min, s.q1, s.median, s.q3, s.max),
+            (1.0, 2.0, 3.0, 4.0, 5.0)
+        );
         assert_eq!(s.count, 5);
         assert_eq!(quantile(&[0.0, 10.0], 0.25), Some(2.5));
     }

@@ -5,8 +5,8 @@ use std::sync::Arc;
 
 use serde::{Deserialize, Serialize};
 
-use crate::error::{InputError, read_text};
-use crate::planner::{PlannerParams, default_params};
+use crate::error::{InputError, check_name, read_text};
+use crate::planner::{PlannerParams, params_with_overrides};
 use crate::problem::InstanceParams;
 use crate::robot::{Robot, robot_by_name, robot_names};
 
@@ -109,13 +109,8 @@ impl DatasetConfig {
             return bad("library_size", "must be at least 1".into());
         }
         let name = raw.name.clone().unwrap_or_else(|| stem.to_string());
-        if name.is_empty() || name.contains(['/', '\\']) || name.starts_with('.') {
-            return bad(
-                "name",
-                format!("'{name}' cannot be a folder name (no slashes, no leading dot)"),
-            );
-        }
-        let planner = resolve_planner(&raw.robot, &raw.planner, file)?;
+        check_name(file, &name)?;
+        let planner = params_with_overrides(&raw.robot, &raw.planner, file)?;
         if planner.time_limit_s <= 0.0 {
             return bad(
                 "planner.time_limit_s",
@@ -155,34 +150,8 @@ impl DatasetConfig {
         toml::to_string(self).unwrap_or_default()
     }
 
-    /// A stable 64-bit fingerprint (FNV-1a) of `to_toml`.
+    /// A stable 64-bit fingerprint of `to_toml`.
     pub fn fingerprint(&self) -> u64 {
-        self.to_toml().bytes().fold(0xcbf2_9ce4_8422_2325, |h, b| {
-            (h ^ u64::from(b)).wrapping_mul(0x0000_0100_0000_01b3)
-        })
+        crate::seed::stable_hash(&self.to_toml())
     }
-}
-
-/// The robot's planner defaults with `overrides` (a `[planner]` table) applied and validated.
-fn resolve_planner(
-    robot: &str,
-    overrides: &toml::Table,
-    file: &str,
-) -> Result<PlannerParams, InputError> {
-    let defaults = default_params(robot);
-    let mut table = toml::Table::try_from(defaults).unwrap_or_default();
-    for (key, value) in overrides {
-        table.insert(key.clone(), value.clone());
-    }
-    let params: PlannerParams =
-        toml::Value::Table(table)
-            .try_into()
-            .map_err(|e: toml::de::Error| InputError::Syntax {
-                file: file.to_string(),
-                message: format!("[planner]: {e}"),
-            })?;
-    params
-        .validate(file)
-        .map_err(|e| e.in_section("planner."))?;
-    Ok(params)
 }

@@ -20,7 +20,7 @@ use super::layout::{
 use super::source::ModelSet;
 use super::{DenoiserConfig, ScheduleKind, Trainer};
 use crate::dataset::{DatasetConfig, Shard, read_rows, rows_file};
-use crate::error::{InputError, read_text, write_atomic};
+use crate::error::{InputError, check_name, read_text, write_atomic};
 use crate::planner::{LibrarySource, PlannerParams, PrimitiveSource, default_params, plan};
 use crate::primitive::{RolloutConfig, rollout_library};
 use crate::problem::{Problem, generate_instance};
@@ -206,9 +206,7 @@ impl TrainConfig {
         if let Err(e) = robot_by_name(&self.robot) {
             return bad("robot", e.to_string());
         }
-        if self.name.contains(['/', '\\']) || self.name.starts_with('.') {
-            return bad("name", format!("'{}' cannot be a folder name", self.name));
-        }
+        check_name(file, &self.name)?;
         if self.lengths.is_empty() || self.lengths.contains(&0) {
             return bad("lengths", "must list at least one length ≥ 1".into());
         }

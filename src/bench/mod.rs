@@ -1,0 +1,515 @@
+//! The benchmark (paper §VI, Tables I–III): kMP-db-A* with baseline primitives against
+//! kMP-db-A* with the primitives of a trained run, on the same random instances with the same
+//! planner seeds, under the default planner settings and under each swept one, plus the
+//! canonical instances in a table of their own.
+//!
+//! Layout of `<out>/`: `config.toml` (the resolved config), `instances/NNNN.yaml` (the random
+//! instances), `parts/SS_KIIII.msgpack` (the trials of one setting and instance, written
+//! atomically: what a rerun skips), and once every part is there `results.parquet` (one row per
+//! trial), `report.md` (the tables) and `regret.svg` (the regret distributions).
+
+mod config;
+mod report;
+
+use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicUsize, Ordering};
+use std::time::Instant;
+
+use anyhow::Context;
+use polars::prelude::{Column, DataFrame, ParquetWriter};
+use rayon::prelude::*;
+use serde::{Deserialize, Serialize};
+
+pub use config::{BenchConfig, Setting, Sweep};
+pub use report::{Machine, Summary, regrets, summarize};
+
+use crate::check::{CheckOptions, check_trajectory};
+use crate::diffusion::ModelSet;
+use crate::error::{InputError, write_atomic};
+use crate::planner::{LibrarySource, PlannerParams, PrimitiveSource, plan};
+use crate::primitive::{PrimitiveLibrary, RolloutConfig, rollout_library};
+use crate::problem::{Problem, generate_instance};
+use crate::progress;
+use crate::seed::derive_seed;
+
+/// Purposes of derived seeds, so that no two random choices share a stream.
+const LIBRARY_SEED: u64 = 1;
+const PLAN_SEED: u64 = 2;
+const MODEL_SEED: u64 = 3;
+
+/// Which primitives a trial planned with.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Arm {
+    /// A random rollout library (coverage order).
+    Baseline,
+    /// Primitives sampled from the run's diffusion models for the problem.
+    Model,
+}
+
+impl Arm {
+    /// The arm's name in tables and files.
+    pub fn name(self) -> &'static str {
+        match self {
+            Arm::Baseline => "baseline",
+            Arm::Model => "model",
+        }
+    }
+}
+
+/// One planner run of the bench, as stored in its part file and in `results.parquet`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Trial {
+    /// `random` or `canonical`.
+    pub table: String,
+    /// The setting's label (e.g. `default`, `primitives0=200`, `delta0=0.3`).
+    pub setting: String,
+    /// n₀ of the trial.
+    pub primitives0: usize,
+    /// δ₀ of the trial.
+    pub delta0: f64,
+    /// Random instance index (`0003`) or canonical file stem.
+    pub instance: String,
+    /// Trial index (the same planner seed for both arms).
+    pub trial: usize,
+    /// Which primitives.
+    pub arm: Arm,
+    /// True when a solution that `check` accepts was found in the time limit.
+    pub solved: bool,
+    /// Time to the first accepted solution (s): the planning loop only, not the inference.
+    pub duration_s: Option<f64>,
+    /// Cost of the first accepted solution (s).
+    pub first_cost: Option<f64>,
+    /// Cost of the best accepted solution (s).
+    pub best_cost: Option<f64>,
+    /// Solutions the planner reported.
+    pub solutions: usize,
+    /// Of those, the ones `check` rejected (they count as not found).
+    pub rejected: usize,
+    /// Planner iterations.
+    pub iterations: usize,
+    /// Wall time of the planning loop (s).
+    pub loop_s: f64,
+    /// Time spent sampling primitives from the models before the loop (s); 0 for the baseline.
+    pub inference_s: f64,
+}
+
+/// The trials of one setting on one instance, as stored in a part file.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+struct Part {
+    fingerprint: u64,
+    trials: Vec<Trial>,
+}
+
+/// One instance of the bench.
+struct Instance {
+    table: &'static str,
+    name: String,
+    problem: Problem,
+}
+
+/// One work item: all trials (both arms) of one setting on one instance.
+#[derive(Debug, Clone, Copy)]
+struct Unit {
+    setting: usize,
+    instance: usize,
+}
+
+/// What a bench run did.
+#[derive(Debug, Clone, PartialEq)]
+pub struct BenchRun {
+    /// The output folder.
+    pub out: PathBuf,
+    /// Units (setting × instance) run now.
+    pub processed: usize,
+    /// Units already done by an earlier run.
+    pub skipped: usize,
+    /// Every trial of the bench.
+    pub trials: Vec<Trial>,
+    /// Wall time of this run (s).
+    pub wall_s: f64,
+}
+
+/// The label of a setting in tables and files.
+fn setting_label(setting: &Setting) -> String {
+    match setting {
+        Setting::Default => "default".into(),
+        Setting::Primitives(n) => format!("primitives0={n}"),
+        Setting::Delta(d) => format!("delta0={d}"),
+    }
+}
+
+fn part_path(out: &Path, unit: &Unit, instances: &[Instance]) -> PathBuf {
+    let kind = if instances[unit.instance].table == "random" {
+        'r'
+    } else {
+        'c'
+    };
+    out.join("parts").join(format!(
+        "{:02}_{kind}{:04}.msgpack",
+        unit.setting, unit.instance
+    ))
+}
+
+/// Reads a part, checking that it was made with this config; None when the file is absent.
+fn read_part(path: &Path, config: &BenchConfig) -> Result<Option<Part>, InputError> {
+    let bytes = match std::fs::read(path) {
+        Ok(bytes) => bytes,
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(None),
+        Err(e) => return Err(InputError::io(path, e)),
+    };
+    let part: Part = rmp_serde::from_slice(&bytes).map_err(|e| InputError::Syntax {
+        file: path.display().to_string(),
+        message: format!("not a bench part file: {e}"),
+    })?;
+    if part.fingerprint != config.fingerprint() {
+        return Err(InputError::field(
+            &path.display().to_string(),
+            "fingerprint",
+            "was written with a different bench config; use another name or --out, or remove the folder",
+        ));
+    }
+    Ok(Some(part))
+}
+
+/// The random instances (saved under `out/instances/`) and the canonical ones.
+fn load_instances(config: &BenchConfig, out: &Path) -> anyhow::Result<Vec<Instance>> {
+    let robot = config.robot_model();
+    let mut instances = Vec::new();
+    for i in 0..config.instances {
+        let instance = generate_instance(robot.clone(), &config.instance, config.seed, i as u64)
+            .with_context(|| format!("random instance {i}"))?;
+        instance.save(&out.join("instances").join(format!("{i:04}.yaml")))?;
+        instances.push(Instance {
+            table: "random",
+            name: format!("{i:04}"),
+            problem: instance.problem,
+        });
+    }
+    for (i, path) in config.canonical.iter().enumerate() {
+        let problem = Problem::load(path).with_context(|| format!("canonical[{i}]"))?;
+        if problem.robot.name() != config.robot {
+            anyhow::bail!(
+                "canonical[{i}]: {} is a {} problem, the bench is for {}",
+                path.display(),
+                problem.robot.name(),
+                config.robot
+            );
+        }
+        let name = path
+            .file_stem()
+            .map_or_else(|| format!("canonical{i}"), |s| s.to_string_lossy().into());
+        instances.push(Instance {
+            table: "canonical",
+            name,
+            problem,
+        });
+    }
+    Ok(instances)
+}
+
+/// Runs (or resumes) the bench of `config` in `out`; once every unit is done writes
+/// `results.parquet`, `report.md` and `regret.svg` and returns every trial.
+pub fn run(config: &BenchConfig, out: &Path, progress: bool) -> anyhow::Result<BenchRun> {
+    let clock = Instant::now();
+    for dir in [out.join("parts"), out.join("instances")] {
+        std::fs::create_dir_all(&dir)
+            .with_context(|| format!("cannot create the output folder {}", dir.display()))?;
+    }
+    write_atomic(&out.join("config.toml"), config.to_toml().as_bytes())?;
+    let robot = config.robot_model();
+    // Fail early (before any planning) when the run cannot be loaded.
+    ModelSet::load(&config.model, robot.clone()).context("model")?;
+    let instances = load_instances(config, out)?;
+    let settings = config.settings();
+    let units: Vec<Unit> = settings
+        .iter()
+        .enumerate()
+        .flat_map(|(s, setting)| {
+            instances
+                .iter()
+                .enumerate()
+                .filter(move |(_, instance)| {
+                    *setting == Setting::Default || instance.table == "random"
+                })
+                .map(move |(i, _)| Unit {
+                    setting: s,
+                    instance: i,
+                })
+        })
+        .collect();
+    let mut pending = Vec::new();
+    for unit in &units {
+        if read_part(&part_path(out, unit, &instances), config)?.is_none() {
+            pending.push(*unit);
+        }
+    }
+    let skipped = units.len() - pending.len();
+    let libraries: Vec<PrimitiveLibrary> = if pending.is_empty() {
+        Vec::new()
+    } else {
+        (0..config.trials)
+            .into_par_iter()
+            .map(|t| {
+                let rollout = RolloutConfig {
+                    count: config.library_size,
+                    seed: derive_seed(config.seed, &[LIBRARY_SEED, t as u64]),
+                    ..Default::default()
+                };
+                rollout_library(robot.as_ref(), &rollout, false)
+            })
+            .collect()
+    };
+    let jobs = if config.jobs == 0 {
+        std::thread::available_parallelism().map_or(1, usize::from)
+    } else {
+        config.jobs
+    };
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(jobs)
+        .build()
+        .context("cannot start the bench's worker threads")?;
+    let bar = progress::bar(
+        pending.len() as u64,
+        progress,
+        "{prefix} [{bar:30}] {pos}/{len} setting×instance units {msg} (ETA {eta})",
+    );
+    bar.set_prefix(format!("bench {}", config.name));
+    let (solved, done) = (
+        [AtomicUsize::new(0), AtomicUsize::new(0)],
+        AtomicUsize::new(0),
+    );
+    let context = UnitContext {
+        config,
+        settings: &settings,
+        instances: &instances,
+        libraries: &libraries,
+    };
+    pool.install(|| {
+        pending.par_iter().try_for_each_init(
+            || ModelSet::load(&config.model, robot.clone()),
+            |models, unit| -> anyhow::Result<()> {
+                let models = models
+                    .as_ref()
+                    .map_err(|e| anyhow::anyhow!("model: {e:#}"))?;
+                let trials = context.run_unit(unit, models);
+                for t in &trials {
+                    let arm = usize::from(t.arm == Arm::Model);
+                    solved[arm].fetch_add(usize::from(t.solved), Ordering::Relaxed);
+                }
+                let part = Part {
+                    fingerprint: config.fingerprint(),
+                    trials,
+                };
+                let bytes = rmp_serde::to_vec_named(&part).context("encoding a part file")?;
+                write_atomic(&part_path(out, unit, &instances), &bytes)?;
+                let n = (done.fetch_add(1, Ordering::Relaxed) + 1) * config.trials;
+                bar.set_message(format!(
+                    "solved: baseline {}/{n}, model {}/{n}",
+                    solved[0].load(Ordering::Relaxed),
+                    solved[1].load(Ordering::Relaxed)
+                ));
+                bar.inc(1);
+                Ok(())
+            },
+        )
+    })?;
+    bar.finish_and_clear();
+    let mut trials = Vec::new();
+    for unit in &units {
+        let path = part_path(out, unit, &instances);
+        let part = read_part(&path, config)?
+            .with_context(|| format!("{} vanished during the run", path.display()))?;
+        trials.extend(part.trials);
+    }
+    write_results(&trials, &out.join("results.parquet"))?;
+    let machine = Machine::this(jobs);
+    let summaries = summarize(&trials);
+    write_atomic(
+        &out.join("report.md"),
+        report::markdown(config, &summaries, &trials, &machine).as_bytes(),
+    )?;
+    write_atomic(
+        &out.join("regret.svg"),
+        report::regret_svg(&trials)?.as_bytes(),
+    )?;
+    Ok(BenchRun {
+        out: out.to_path_buf(),
+        processed: pending.len(),
+        skipped,
+        trials,
+        wall_s: clock.elapsed().as_secs_f64(),
+    })
+}
+
+/// What every unit needs.
+struct UnitContext<'a> {
+    config: &'a BenchConfig,
+    settings: &'a [Setting],
+    instances: &'a [Instance],
+    libraries: &'a [PrimitiveLibrary],
+}
+
+impl UnitContext<'_> {
+    /// Both arms' trials of one setting on one instance, the arms alternating so that both see
+    /// the same machine conditions.
+    fn run_unit(&self, unit: &Unit, models: &ModelSet) -> Vec<Trial> {
+        let setting = &self.settings[unit.setting];
+        let params = setting.apply(&self.config.planner);
+        let instance = &self.instances[unit.instance];
+        let mut trials = Vec::with_capacity(2 * self.config.trials);
+        for t in 0..self.config.trials {
+            let mut baseline = LibrarySource::new(self.libraries[t].clone());
+            trials.push(self.trial(
+                instance,
+                setting,
+                &params,
+                t,
+                Arm::Baseline,
+                &mut baseline,
+                0.0,
+            ));
+            let mut sampled = models.source(
+                &instance.problem,
+                params.primitives,
+                derive_seed(self.config.seed, &[MODEL_SEED, t as u64]),
+            );
+            let inference_s = sampled.inference_s;
+            trials.push(self.trial(
+                instance,
+                setting,
+                &params,
+                t,
+                Arm::Model,
+                &mut sampled,
+                inference_s,
+            ));
+        }
+        trials
+    }
+
+    /// Plans once and judges every reported solution independently with `check`.
+    #[allow(clippy::too_many_arguments)]
+    fn trial(
+        &self,
+        instance: &Instance,
+        setting: &Setting,
+        params: &PlannerParams,
+        t: usize,
+        arm: Arm,
+        source: &mut dyn PrimitiveSource,
+        inference_s: f64,
+    ) -> Trial {
+        let problem = &instance.problem;
+        let seed = derive_seed(self.config.seed, &[PLAN_SEED, t as u64]);
+        let outcome = plan(problem, source, params, seed);
+        let world = problem.world();
+        let accepted: Vec<_> = outcome
+            .solutions
+            .iter()
+            .filter(|s| {
+                check_trajectory(
+                    problem,
+                    &world,
+                    &s.states,
+                    &s.actions,
+                    &CheckOptions::default(),
+                )
+                .feasible
+            })
+            .collect();
+        Trial {
+            table: instance.table.to_string(),
+            setting: setting_label(setting),
+            primitives0: params.primitives,
+            delta0: params.delta,
+            instance: instance.name.clone(),
+            trial: t,
+            arm,
+            solved: !accepted.is_empty(),
+            duration_s: accepted.first().map(|s| s.time_s),
+            first_cost: accepted.first().map(|s| s.cost),
+            best_cost: accepted.iter().map(|s| s.cost).reduce(f64::min),
+            solutions: outcome.solutions.len(),
+            rejected: outcome.solutions.len() - accepted.len(),
+            iterations: outcome.iterations.len(),
+            loop_s: outcome.time_s,
+            inference_s,
+        }
+    }
+}
+
+/// One row per trial.
+fn write_results(trials: &[Trial], path: &Path) -> anyhow::Result<()> {
+    let text = |f: fn(&Trial) -> String| trials.iter().map(f).collect::<Vec<_>>();
+    let mut frame = DataFrame::new(
+        trials.len(),
+        vec![
+            Column::new("table".into(), text(|t| t.table.clone())),
+            Column::new("setting".into(), text(|t| t.setting.clone())),
+            Column::new(
+                "primitives0".into(),
+                trials
+                    .iter()
+                    .map(|t| t.primitives0 as u32)
+                    .collect::<Vec<_>>(),
+            ),
+            Column::new(
+                "delta0".into(),
+                trials.iter().map(|t| t.delta0).collect::<Vec<_>>(),
+            ),
+            Column::new("instance".into(), text(|t| t.instance.clone())),
+            Column::new(
+                "trial".into(),
+                trials.iter().map(|t| t.trial as u32).collect::<Vec<_>>(),
+            ),
+            Column::new("arm".into(), text(|t| t.arm.name().to_string())),
+            Column::new(
+                "solved".into(),
+                trials.iter().map(|t| t.solved).collect::<Vec<_>>(),
+            ),
+            Column::new(
+                "duration_s".into(),
+                trials.iter().map(|t| t.duration_s).collect::<Vec<_>>(),
+            ),
+            Column::new(
+                "first_cost".into(),
+                trials.iter().map(|t| t.first_cost).collect::<Vec<_>>(),
+            ),
+            Column::new(
+                "best_cost".into(),
+                trials.iter().map(|t| t.best_cost).collect::<Vec<_>>(),
+            ),
+            Column::new(
+                "solutions".into(),
+                trials
+                    .iter()
+                    .map(|t| t.solutions as u32)
+                    .collect::<Vec<_>>(),
+            ),
+            Column::new(
+                "rejected".into(),
+                trials.iter().map(|t| t.rejected as u32).collect::<Vec<_>>(),
+            ),
+            Column::new(
+                "iterations".into(),
+                trials
+                    .iter()
+                    .map(|t| t.iterations as u32)
+                    .collect::<Vec<_>>(),
+            ),
+            Column::new(
+                "loop_s".into(),
+                trials.iter().map(|t| t.loop_s).collect::<Vec<_>>(),
+            ),
+            Column::new(
+                "inference_s".into(),
+                trials.iter().map(|t| t.inference_s).collect::<Vec<_>>(),
+            ),
+        ],
+    )?;
+    let mut bytes = Vec::new();
+    ParquetWriter::new(&mut bytes).finish(&mut frame)?;
+    write_atomic(path, &bytes)?;
+    Ok(())
+}

@@ -1,0 +1,460 @@
+//! The bench's tables and plots: success per arm, durations and costs with their spread, and the
+//! paper's regret r_x = 100·(x − x̃_baseline)/x̃_baseline per instance (§VI).
+
+use super::{Arm, BenchConfig, Trial};
+use crate::stats::{Spread, median};
+
+/// The machine a bench ran on, for the report.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Machine {
+    /// CPU model name.
+    pub cpu: String,
+    /// Logical cores.
+    pub cores: usize,
+    /// Trials run at a time.
+    pub jobs: usize,
+}
+
+impl Machine {
+    /// This machine, with `jobs` trials at a time.
+    pub fn this(jobs: usize) -> Machine {
+        let cpu = std::fs::read_to_string("/proc/cpuinfo")
+            .ok()
+            .and_then(|text| {
+                text.lines()
+                    .find(|l| l.starts_with("model name"))
+                    .and_then(|l| l.split_once(':'))
+                    .map(|(_, v)| v.trim().to_string())
+            })
+            .unwrap_or_else(|| std::env::consts::ARCH.to_string());
+        Machine {
+            cpu,
+            cores: std::thread::available_parallelism().map_or(1, usize::from),
+            jobs,
+        }
+    }
+}
+
+/// One row of a bench table: both arms on a group of trials (a setting on the random instances,
+/// or one canonical instance).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Summary {
+    /// `random` or `canonical`.
+    pub table: String,
+    /// The row's label: the setting (random) or the instance (canonical).
+    pub label: String,
+    /// Trials per arm.
+    pub trials: usize,
+    /// Success rate (%) of the baseline and the model.
+    pub success: [f64; 2],
+    /// Time to the first solution (s) of the solved trials, per arm.
+    pub duration: [Option<Spread>; 2],
+    /// Best cost (s) of the solved trials, per arm.
+    pub best_cost: [Option<Spread>; 2],
+    /// The model's regret (%) in duration, first cost and best cost.
+    pub regret: [Option<Spread>; 3],
+    /// Inference time of the model arm (s).
+    pub inference: Option<Spread>,
+}
+
+/// A trial's value of one metric (None when it has no solution).
+type Metric = fn(&Trial) -> Option<f64>;
+
+/// The metrics regret is taken of: duration, first cost, best cost.
+const METRICS: [(&str, Metric); 3] = [
+    ("duration", |t| t.duration_s),
+    ("first cost", |t| t.first_cost),
+    ("best cost", |t| t.best_cost),
+];
+
+/// The model's regrets (%) in `metric` over `trials` (one group: a table and setting): for each
+/// solved model trial, 100·(x − m)/m with m the median of the solved baseline trials on the
+/// same instance. Trials without a solution, or on an instance the baseline never solved, have
+/// none (paper §VI); they count in the success rates instead.
+pub fn regrets(trials: &[&Trial], metric: Metric) -> Vec<f64> {
+    trials
+        .iter()
+        .filter(|t| t.arm == Arm::Model && t.solved)
+        .filter_map(|t| {
+            let baseline: Vec<f64> = trials
+                .iter()
+                .filter(|b| b.arm == Arm::Baseline && b.solved && b.instance == t.instance)
+                .filter_map(|b| metric(b))
+                .collect();
+            let m = median(&baseline)?;
+            Some(100.0 * (metric(t)? - m) / m.max(1e-12))
+        })
+        .collect()
+}
+
+fn summary(table: &str, label: &str, group: &[&Trial]) -> Summary {
+    let arm = |a: Arm| group.iter().filter(move |t| t.arm == a);
+    let per_arm = |f: Metric| {
+        [Arm::Baseline, Arm::Model]
+            .map(|a| Spread::of(&arm(a).filter_map(|t| f(t)).collect::<Vec<_>>()))
+    };
+    let success = [Arm::Baseline, Arm::Model].map(|a| {
+        let n = arm(a).count();
+        100.0 * arm(a).filter(|t| t.solved).count() as f64 / n.max(1) as f64
+    });
+    Summary {
+        table: table.to_string(),
+        label: label.to_string(),
+        trials: arm(Arm::Baseline).count(),
+        success,
+        duration: per_arm(|t| t.duration_s),
+        best_cost: per_arm(|t| t.best_cost),
+        regret: METRICS.map(|(_, f)| Spread::of(&regrets(group, f))),
+        inference: Spread::of(&arm(Arm::Model).map(|t| t.inference_s).collect::<Vec<_>>()),
+    }
+}
+
+/// The rows of the bench tables: each setting on the random instances (pooled over instances),
+/// then each canonical instance, in the order the trials list them.
+pub fn summarize(trials: &[Trial]) -> Vec<Summary> {
+    let mut keys: Vec<(&str, &str)> = Vec::new();
+    for t in trials {
+        let key = if t.table == "random" {
+            (t.table.as_str(), t.setting.as_str())
+        } else {
+            (t.table.as_str(), t.instance.as_str())
+        };
+        if !keys.contains(&key) {
+            keys.push(key);
+        }
+    }
+    keys.iter()
+        .map(|&(table, label)| {
+            let group: Vec<&Trial> = trials
+                .iter()
+                .filter(|t| {
+                    t.table == table
+                        && if table == "random" {
+                            t.setting == label
+                        } else {
+                            t.instance == label
+                        }
+                })
+                .collect();
+            summary(table, label, &group)
+        })
+        .collect()
+}
+
+/// `median [q1, q3]` with `digits` decimals, or `—`.
+fn spread(s: &Option<Spread>, digits: usize) -> String {
+    match s {
+        Some(s) => format!(
+            "{:.digits$} [{:.digits$}, {:.digits$}]",
+            s.median, s.q1, s.q3
+        ),
+        None => "—".into(),
+    }
+}
+
+fn table(rows: &[&Summary], first: &str) -> String {
+    let mut out = format!(
+        "| {first} | p_B (%) | p_M (%) | d_B (s) | d_M (s) | c_best B (s) | c_best M (s) | r_d (%) | r_c first (%) | r_c best (%) |\n|---|---|---|---|---|---|---|---|---|---|\n"
+    );
+    for r in rows {
+        out.push_str(&format!(
+            "| {} | {:.1} | {:.1} | {} | {} | {} | {} | {} | {} | {} |\n",
+            r.label,
+            r.success[0],
+            r.success[1],
+            spread(&r.duration[0], 2),
+            spread(&r.duration[1], 2),
+            spread(&r.best_cost[0], 1),
+            spread(&r.best_cost[1], 1),
+            spread(&r.regret[0], 1),
+            spread(&r.regret[1], 1),
+            spread(&r.regret[2], 1),
+        ));
+    }
+    out
+}
+
+/// `report.md`: how the bench was run, where, and its tables.
+pub fn markdown(
+    config: &BenchConfig,
+    summaries: &[Summary],
+    trials: &[Trial],
+    machine: &Machine,
+) -> String {
+    let p = &config.planner;
+    let budget = p.max_iterations.map_or_else(
+        || "no iteration budget".to_string(),
+        |n| format!("at most {n} iterations"),
+    );
+    let inference = Spread::of(
+        &trials
+            .iter()
+            .filter(|t| t.arm == Arm::Model)
+            .map(|t| t.inference_s)
+            .collect::<Vec<_>>(),
+    );
+    let rejected: usize = trials.iter().map(|t| t.rejected).sum();
+    let mut out = format!(
+        "# Bench `{}`: {} — baseline vs the models of `{}`\n\n",
+        config.name,
+        config.robot,
+        config.model.display()
+    );
+    out.push_str(&format!(
+        "Taken {} on {} ({} logical cores), {} trials at a time; dbtrain {}.\n\n",
+        utc_now(),
+        machine.cpu,
+        machine.cores,
+        machine.jobs,
+        env!("CARGO_PKG_VERSION")
+    ));
+    out.push_str(&format!(
+        "Planner: time limit {} s, {budget}, n₀ = {}, δ₀ = {} (sweeps change one of them). Baseline: a fresh draw of {} rollout primitives per trial. Model: primitives sampled for each problem and trial before the loop (inference {} s per trial, not counted in d). Both arms use the same planner seed in each trial. A trial counts as solved only when `check` accepts its solution ({} reported solutions were rejected); failed trials count in p and have no d or cost. Regret r_x = 100·(x − x̃_B)/x̃_B against the baseline's median on the same instance (paper §VI). Cells: median [25 %, 75 %].\n\n",
+        p.time_limit_s,
+        p.primitives,
+        p.delta,
+        config.library_size,
+        spread(&inference, 2),
+        rejected
+    ));
+    let random: Vec<&Summary> = summaries.iter().filter(|s| s.table == "random").collect();
+    if !random.is_empty() {
+        out.push_str(&format!(
+            "## Random instances ({} instances × {} trials per arm and setting)\n\n",
+            config.instances, config.trials
+        ));
+        out.push_str(&table(&random, "setting"));
+        out.push('\n');
+    }
+    let canonical: Vec<&Summary> = summaries
+        .iter()
+        .filter(|s| s.table == "canonical")
+        .collect();
+    if !canonical.is_empty() {
+        out.push_str(&format!(
+            "## Canonical instances ({} trials per arm, default setting)\n\n",
+            config.trials
+        ));
+        out.push_str(&table(&canonical, "instance"));
+    }
+    out
+}
+
+/// `regret.svg`: box plots (quartile box, median line, whiskers at min and max) of the model's
+/// regrets in duration, first cost and best cost with the default setting, one panel per table.
+pub fn regret_svg(trials: &[Trial]) -> anyhow::Result<String> {
+    use plotters::prelude::*;
+    let tables: Vec<&str> = ["random", "canonical"]
+        .into_iter()
+        .filter(|table| trials.iter().any(|t| t.table == *table))
+        .collect();
+    let boxes: Vec<Vec<Option<Spread>>> = tables
+        .iter()
+        .map(|table| {
+            let group: Vec<&Trial> = trials
+                .iter()
+                .filter(|t| t.table == *table && t.setting == "default")
+                .collect();
+            METRICS
+                .iter()
+                .map(|(_, f)| Spread::of(&regrets(&group, *f)))
+                .collect()
+        })
+        .collect();
+    let (lo, hi) = boxes
+        .iter()
+        .flatten()
+        .flatten()
+        .fold((-10.0f64, 10.0f64), |(a, b), s| {
+            (a.min(s.min), b.max(s.max))
+        });
+    let margin = 0.05 * (hi - lo);
+    let mut svg = String::new();
+    {
+        let width = 420 * tables.len().max(1) as u32;
+        let root = SVGBackend::with_string(&mut svg, (width, 400)).into_drawing_area();
+        root.fill(&WHITE).map_err(crate::render::plot_error)?;
+        let text = crate::render::font_available();
+        let panels = root.split_evenly((1, tables.len().max(1)));
+        for ((panel, table), spreads) in panels.iter().zip(&tables).zip(&boxes) {
+            let mut builder = ChartBuilder::on(panel);
+            builder.margin(15);
+            if text {
+                builder
+                    .caption(
+                        format!("model regret (%), {table} instances"),
+                        ("sans-serif", 16),
+                    )
+                    .x_label_area_size(30)
+                    .y_label_area_size(50);
+            }
+            let mut chart = builder
+                .build_cartesian_2d(-0.5f64..2.5f64, (lo - margin)..(hi + margin))
+                .map_err(crate::render::plot_error)?;
+            if text {
+                chart
+                    .configure_mesh()
+                    .disable_x_mesh()
+                    .x_labels(3)
+                    .x_label_formatter(&|x| {
+                        let i = x.round() as usize;
+                        METRICS
+                            .get(i)
+                            .map_or(String::new(), |(name, _)| (*name).to_string())
+                    })
+                    .draw()
+                    .map_err(crate::render::plot_error)?;
+            }
+            chart
+                .draw_series(std::iter::once(PathElement::new(
+                    vec![(-0.5, 0.0), (2.5, 0.0)],
+                    BLACK.mix(0.5),
+                )))
+                .map_err(crate::render::plot_error)?;
+            for (i, s) in spreads.iter().enumerate() {
+                let Some(s) = s else { continue };
+                let x = i as f64;
+                let color = Palette99::pick(i).to_rgba();
+                chart
+                    .draw_series([
+                        Rectangle::new(
+                            [(x - 0.25, s.q1), (x + 0.25, s.q3)],
+                            color.mix(0.3).filled(),
+                        ),
+                        Rectangle::new([(x - 0.25, s.q1), (x + 0.25, s.q3)], color.stroke_width(2)),
+                    ])
+                    .map_err(crate::render::plot_error)?;
+                chart
+                    .draw_series([
+                        PathElement::new(
+                            vec![(x - 0.25, s.median), (x + 0.25, s.median)],
+                            BLACK.stroke_width(2),
+                        ),
+                        PathElement::new(vec![(x, s.q3), (x, s.max)], color.stroke_width(1)),
+                        PathElement::new(vec![(x, s.q1), (x, s.min)], color.stroke_width(1)),
+                        PathElement::new(
+                            vec![(x - 0.1, s.max), (x + 0.1, s.max)],
+                            color.stroke_width(1),
+                        ),
+                        PathElement::new(
+                            vec![(x - 0.1, s.min), (x + 0.1, s.min)],
+                            color.stroke_width(1),
+                        ),
+                    ])
+                    .map_err(crate::render::plot_error)?;
+            }
+        }
+        root.present().map_err(crate::render::plot_error)?;
+    }
+    Ok(svg)
+}
+
+/// The current UTC time as `YYYY-MM-DD HH:MM UTC`.
+fn utc_now() -> String {
+    let secs = std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map_or(0, |d| d.as_secs());
+    utc_time(secs as i64)
+}
+
+/// `secs` since 1970-01-01 UTC as `YYYY-MM-DD HH:MM UTC`.
+fn utc_time(secs: i64) -> String {
+    let (days, rest) = (secs.div_euclid(86_400), secs.rem_euclid(86_400));
+    // Civil date from days since 1970-01-01 (H. Hinnant's algorithm).
+    let z = days + 719_468;
+    let era = z.div_euclid(146_097);
+    let doe = z - era * 146_097;
+    let yoe = (doe - doe / 1460 + doe / 36_524 - doe / 146_096) / 365;
+    let doy = doe - (365 * yoe + yoe / 4 - yoe / 100);
+    let mp = (5 * doy + 2) / 153;
+    let day = doy - (153 * mp + 2) / 5 + 1;
+    let month = if mp < 10 { mp + 3 } else { mp - 9 };
+    let year = yoe + era * 400 + i64::from(month <= 2);
+    format!(
+        "{year:04}-{month:02}-{day:02} {:02}:{:02} UTC",
+        rest / 3600,
+        (rest % 3600) / 60
+    )
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn trial(instance: &str, arm: Arm, duration: Option<f64>, cost: f64) -> Trial {
+        Trial {
+            table: "random".into(),
+            setting: "default".into(),
+            primitives0: 100,
+            delta0: 0.5,
+            instance: instance.into(),
+            trial: 0,
+            arm,
+            solved: duration.is_some(),
+            duration_s: duration,
+            first_cost: duration.map(|_| cost),
+            best_cost: duration.map(|_| cost),
+            solutions: usize::from(duration.is_some()),
+            rejected: 0,
+            iterations: 1,
+            loop_s: 1.0,
+            inference_s: if arm == Arm::Model { 0.1 } else { 0.0 },
+        }
+    }
+
+    #[test]
+    fn regret_is_against_the_baselines_median_on_the_same_instance() {
+        let trials = [
+            trial("a", Arm::Baseline, Some(1.0), 10.0),
+            trial("a", Arm::Baseline, Some(3.0), 10.0),
+            trial("a", Arm::Baseline, None, 0.0),
+            trial("a", Arm::Model, Some(1.0), 5.0),
+            trial("a", Arm::Model, None, 0.0),
+            trial("b", Arm::Baseline, Some(4.0), 8.0),
+            trial("b", Arm::Model, Some(6.0), 8.0),
+            // The baseline never solved c: its model trial has no regret.
+            trial("c", Arm::Baseline, None, 0.0),
+            trial("c", Arm::Model, Some(1.0), 1.0),
+        ];
+        let group: Vec<&Trial> = trials.iter().collect();
+        // a: median 2 → (1 − 2)/2 = −50 %; b: (6 − 4)/4 = +50 %.
+        assert_eq!(regrets(&group, |t| t.duration_s), vec![-50.0, 50.0]);
+        assert_eq!(regrets(&group, |t| t.best_cost), vec![-50.0, 0.0]);
+        let rows = summarize(&trials);
+        assert_eq!(rows.len(), 1);
+        let row = &rows[0];
+        assert_eq!(row.trials, 5);
+        // Failed trials count in the success rate: 3 of 5 baseline trials, 3 of 4 model trials.
+        assert_eq!(row.success, [60.0, 75.0]);
+        assert_eq!(row.regret[0].map(|s| s.median), Some(0.0));
+    }
+
+    #[test]
+    fn canonical_instances_get_a_row_each() {
+        let mut trials = vec![trial("r", Arm::Baseline, Some(1.0), 1.0)];
+        for name in ["bugtrap_0", "kink_0"] {
+            let mut t = trial(name, Arm::Model, Some(1.0), 1.0);
+            t.table = "canonical".into();
+            trials.push(t);
+        }
+        let labels: Vec<String> = summarize(&trials).into_iter().map(|s| s.label).collect();
+        assert_eq!(labels, ["default", "bugtrap_0", "kink_0"]);
+    }
+
+    #[test]
+    fn the_plot_is_svg() {
+        let trials = [
+            trial("a", Arm::Baseline, Some(2.0), 10.0),
+            trial("a", Arm::Model, Some(1.0), 5.0),
+        ];
+        let svg = regret_svg(&trials).unwrap();
+        assert!(svg.starts_with("<svg") && svg.contains("<rect"), "{svg}");
+    }
+
+    #[test]
+    fn dates_are_civil() {
+        assert_eq!(utc_time(0), "1970-01-01 00:00 UTC");
+        assert_eq!(utc_time(951_825_900), "2000-02-29 12:05 UTC");
+        assert_eq!(utc_time(1_797_291_600), "2026-12-14 23:40 UTC");
+    }
+}

@@ -1,0 +1,155 @@
+//! `dbtrain bench` end to end on tiny models: the paper's tables, one Parquet row per trial, a
+//! regret plot, resume after a lost part with identical results, and clear config errors.
+
+mod common;
+
+use common::{dbtrain, repo, scratch};
+use dbtrain::dataset::{DatasetConfig, Shard};
+use dbtrain::diffusion::{TrainConfig, train};
+use polars::prelude::*;
+
+/// (instance, setting, trial, arm, solved, first cost, best cost, iterations) of every trial:
+/// what does not depend on the machine's speed when the iteration budget binds.
+fn outcomes(out: &std::path::Path) -> Vec<String> {
+    let frame = ParquetReader::new(std::fs::File::open(out.join("results.parquet")).unwrap())
+        .finish()
+        .unwrap();
+    let pick = [
+        "instance",
+        "setting",
+        "trial",
+        "arm",
+        "solved",
+        "first_cost",
+        "best_cost",
+        "iterations",
+    ];
+    (0..frame.height())
+        .map(|i| {
+            pick.iter()
+                .map(|name| format!("{}", frame.column(name).unwrap().get(i).unwrap()))
+                .collect::<Vec<_>>()
+                .join(" ")
+        })
+        .collect()
+}
+
+#[test]
+fn bench_writes_tables_results_and_plot_and_resumes() {
+    let dir = scratch("bench");
+    let dataset_dir = dir.join("dataset");
+    let dataset = DatasetConfig::load(&repo("configs/dataset/tiny.toml")).unwrap();
+    dbtrain::dataset::run(&dataset, &dataset_dir, Shard::ALL, false).unwrap();
+    let mut training = TrainConfig::load(&repo("configs/train/tiny.toml")).unwrap();
+    training.dataset = dataset_dir;
+    training.dataset_config = None;
+    training.training.epochs = 10;
+    let run = dir.join("run");
+    train(&training, &run, false).unwrap();
+
+    let text = std::fs::read_to_string(repo("configs/bench/tiny.toml"))
+        .unwrap()
+        .replace("runs/tiny", run.to_str().unwrap())
+        .replace(
+            "instances/unicycle1_v0/parallelpark_0.yaml",
+            repo("instances/unicycle1_v0/parallelpark_0.yaml")
+                .to_str()
+                .unwrap(),
+        );
+    let config = dir.join("tiny.toml");
+    std::fs::write(&config, text).unwrap();
+    let out = dir.join("out");
+    let args = [
+        "bench",
+        "--config",
+        config.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+    ];
+    let first = dbtrain(&args);
+    let stdout = String::from_utf8_lossy(&first.stdout);
+    assert!(
+        first.status.success(),
+        "{}",
+        String::from_utf8_lossy(&first.stderr)
+    );
+    for heading in [
+        "## Random instances",
+        "## Canonical instances",
+        "| default |",
+        "| primitives0=150 |",
+        "| parallelpark_0 |",
+    ] {
+        assert!(stdout.contains(heading), "{heading}: {stdout}");
+    }
+    // (2 random instances × 2 settings + 1 canonical) × 2 trials × 2 arms.
+    let results = outcomes(&out);
+    assert_eq!(results.len(), 20);
+    assert!(
+        results.iter().any(|r| r.contains("\"model\""))
+            && results.iter().any(|r| r.contains("\"baseline\""))
+    );
+    let svg = std::fs::read_to_string(out.join("regret.svg")).unwrap();
+    assert!(svg.starts_with("<svg"), "a real plot");
+    assert!(out.join("instances/0001.yaml").exists());
+    assert!(
+        std::fs::read_to_string(out.join("report.md"))
+            .unwrap()
+            .contains("logical cores")
+    );
+
+    // A lost part is recomputed, with the same outcomes; the others are kept.
+    let parts: Vec<_> = std::fs::read_dir(out.join("parts"))
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .collect();
+    assert_eq!(parts.len(), 5);
+    std::fs::remove_file(&parts[0]).unwrap();
+    let second = dbtrain(&args);
+    let stderr = String::from_utf8_lossy(&second.stderr);
+    assert!(second.status.success(), "{stderr}");
+    assert!(
+        stderr.contains("1 setting×instance units run now, 4 done before"),
+        "{stderr}"
+    );
+    assert_eq!(outcomes(&out), results);
+}
+
+#[test]
+fn bad_bench_configs_name_the_field() {
+    let dir = scratch("bench_bad");
+    let run = repo("configs"); // a folder, but not a training run
+    let cases = vec![
+        ("robot = 'unicycle1_v0'\n".to_string(), "model"),
+        (
+            format!("robot = 'unicycle1_v0'\nmodel = '{}'\n", run.display()),
+            "not a training run",
+        ),
+        ("robot = 'boat'\nmodel = 'm'\n".to_string(), "robot"),
+        (
+            "robot = 'unicycle1_v0'\nmodel = 'm'\ntrials = 0\n".to_string(),
+            "trials",
+        ),
+        (
+            "robot = 'unicycle1_v0'\nmodel = 'm'\ncolour = 1\n".to_string(),
+            "colour",
+        ),
+        (
+            "robot = 'unicycle1_v0'\nmodel = 'm'\n[planner]\ndelta = -1.0\n".to_string(),
+            "delta",
+        ),
+    ];
+    common::assert_configs_rejected("bench", &dir, &cases);
+}
+
+#[test]
+fn shipped_bench_configs_parse() {
+    for entry in std::fs::read_dir(repo("configs/bench")).unwrap() {
+        let path = entry.unwrap().path();
+        let text = std::fs::read_to_string(&path).unwrap();
+        let config =
+            dbtrain::bench::BenchConfig::from_toml(&text, &path.display().to_string(), "x")
+                .unwrap_or_else(|e| panic!("{e}"));
+        assert!(config.trials > 0 && !config.settings().is_empty());
+    }
+}
