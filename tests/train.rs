@@ -5,7 +5,7 @@ mod common;
 
 use common::{dbtrain, repo, scratch};
 use dbtrain::dataset::{DatasetConfig, Shard};
-use dbtrain::diffusion::{ModelSet, TrainConfig, checkpoint_dir, train};
+use dbtrain::diffusion::{ModelSet, TrainConfig, checkpoint_dir, checkpoint_epochs, train};
 use dbtrain::problem::Problem;
 use dbtrain::robot::robot_by_name;
 use polars::prelude::*;
@@ -56,10 +56,38 @@ fn tiny_training_checkpoints_resumes_and_feeds_the_planner() {
     let mut short = config.clone();
     short.training.epochs = 10;
     assert_eq!(train(&short, &halves, false).unwrap().epochs, 10);
+    let snapshot = dir.join("snapshot");
+    copy_dir(&halves, &snapshot);
     assert_eq!(train(&config, &halves, false).unwrap().epochs, 20);
     let (a, b) = (losses(&whole), losses(&halves));
     assert_eq!(a.len(), 20 * config.lengths.len());
     assert_eq!(a, b, "resumed training repeats the uninterrupted one");
+    // Interrupted after saving a block's checkpoints but before its progress file: the
+    // uncommitted checkpoints are dropped and the block is trained again, identically.
+    for &length in &config.lengths {
+        copy_dir(
+            &checkpoint_dir(&halves, length, 20),
+            &checkpoint_dir(&snapshot, length, 20),
+        );
+    }
+    assert_eq!(train(&config, &snapshot, false).unwrap().epochs, 20);
+    assert_eq!(losses(&snapshot), a, "an uncommitted block is redone");
+    let (last, best) = checkpoint_epochs(&snapshot).unwrap();
+    let mut kept: Vec<String> = std::fs::read_dir(snapshot.join("length_05"))
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .collect();
+    kept.sort();
+    let mut expected = vec![
+        format!("epoch_{last:05}"),
+        format!("epoch_{:05}", best.unwrap()),
+    ];
+    expected.sort();
+    expected.dedup();
+    assert_eq!(
+        kept, expected,
+        "only the last and the best checkpoints are kept"
+    );
     let mut other = config.clone();
     other.model.hidden = 32;
     let error = train(&other, &whole, false).unwrap_err().to_string();
@@ -95,10 +123,11 @@ fn tiny_training_checkpoints_resumes_and_feeds_the_planner() {
     assert!(error.contains("car1_v0"), "{error}");
     let swapped = dir.join("swapped");
     copy_dir(&whole, &swapped);
-    std::fs::remove_dir_all(checkpoint_dir(&swapped, 10, true)).unwrap();
+    let best = checkpoint_epochs(&whole).unwrap().1.unwrap();
+    std::fs::remove_dir_all(checkpoint_dir(&swapped, 10, best)).unwrap();
     copy_dir(
-        &checkpoint_dir(&whole, 5, true),
-        &checkpoint_dir(&swapped, 10, true),
+        &checkpoint_dir(&whole, 5, best),
+        &checkpoint_dir(&swapped, 10, best),
     );
     let error = format!(
         "{:#}",
@@ -107,7 +136,7 @@ fn tiny_training_checkpoints_resumes_and_feeds_the_planner() {
     assert!(error.contains("length 5"), "{error}");
     let broken = dir.join("broken");
     copy_dir(&whole, &broken);
-    let weights = checkpoint_dir(&broken, 5, true).join("model.bin");
+    let weights = checkpoint_dir(&broken, 5, best).join("model.bin");
     let bytes = std::fs::read(&weights).unwrap();
     std::fs::write(&weights, &bytes[..bytes.len() / 2]).unwrap();
     let error = format!(

@@ -32,7 +32,7 @@ pub use schedule::{Schedule, ScheduleKind};
 pub use source::{DiffusionSource, ModelSet};
 pub use train::{
     EvaluationConfig, Metric, ModelConfig, SamplingConfig, TrainConfig, TrainSummary,
-    TrainingConfig, Trial, check_meta, checkpoint_dir, score, train,
+    TrainingConfig, Trial, check_meta, checkpoint_dir, checkpoint_epochs, score, train,
 };
 
 /// The backend for sampling: burn's ndarray CPU backend with f32 (single-threaded as built).

@@ -30,8 +30,8 @@ pub struct ModelSet {
 const OVERSAMPLE: f64 = 1.25;
 
 impl ModelSet {
-    /// The models of a trained run `runs/<name>/`: its best checkpoints (the last ones while no
-    /// score has been taken yet). Checks that the run is for `robot`.
+    /// The models of a trained run `runs/<name>/`: its best-scoring checkpoints, as its progress
+    /// file names them. Checks that the run is for `robot`.
     pub fn load(run: &Path, robot: Arc<dyn Robot>) -> anyhow::Result<ModelSet> {
         let config = TrainConfig::load(&run.join("config.toml"))
             .with_context(|| format!("{} is not a training run", run.display()))?;
@@ -43,14 +43,11 @@ impl ModelSet {
                 robot.name()
             );
         }
+        let (last, best) = super::train::checkpoint_epochs(run)?;
+        let epoch = best.unwrap_or(last);
         let mut models = Vec::new();
         for (&length, &fraction) in config.lengths.iter().zip(&config.fractions()) {
-            let best = super::train::checkpoint_dir(run, length, true);
-            let dir = if best.exists() {
-                best
-            } else {
-                super::train::checkpoint_dir(run, length, false)
-            };
+            let dir = super::train::checkpoint_dir(run, length, epoch);
             let (model, meta) = Ddpm::load(&dir)?;
             super::train::check_meta(&meta, robot.name(), length, &dir)?;
             let dims = (model.config().sample_dim, model.config().condition_dim);

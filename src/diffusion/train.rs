@@ -287,9 +287,42 @@ impl TrainConfig {
 }
 
 /// The checkpoint folder of `length`: the best one or the last one.
-pub fn checkpoint_dir(run: &Path, length: usize, best: bool) -> PathBuf {
+pub fn checkpoint_dir(run: &Path, length: usize, epoch: usize) -> PathBuf {
     run.join(format!("length_{length:02}"))
-        .join(if best { "best" } else { "last" })
+        .join(format!("epoch_{epoch:05}"))
+}
+
+/// The epochs of a run's last and best checkpoints, from its progress file (the one record a
+/// training block commits atomically; checkpoints it does not name are leftovers).
+pub fn checkpoint_epochs(run: &Path) -> anyhow::Result<(usize, Option<usize>)> {
+    let path = run.join("state.json");
+    let state: State = serde_json::from_str(&read_text(&path)?)
+        .with_context(|| format!("{}: unreadable progress file", path.display()))?;
+    Ok((state.epoch, state.best_epoch))
+}
+
+/// Removes the checkpoint folders of `lengths` that are neither epoch in `keep`: those of
+/// superseded blocks, and those of a block interrupted before its progress file was written.
+fn prune_checkpoints(run: &Path, lengths: &[usize], keep: &[usize]) -> anyhow::Result<()> {
+    for &length in lengths {
+        let dir = run.join(format!("length_{length:02}"));
+        let Ok(entries) = std::fs::read_dir(&dir) else {
+            continue;
+        };
+        for entry in entries.flatten() {
+            let name = entry.file_name().to_string_lossy().into_owned();
+            let epoch = name
+                .trim_start_matches('.')
+                .strip_prefix("epoch_")
+                .and_then(|rest| rest.split('.').next())
+                .and_then(|n| n.parse::<usize>().ok());
+            if epoch.is_some_and(|e| !keep.contains(&e)) {
+                std::fs::remove_dir_all(entry.path())
+                    .with_context(|| format!("cannot remove {}", entry.path().display()))?;
+            }
+        }
+    }
+    Ok(())
 }
 
 /// Checks a checkpoint's metadata against the expected robot and length.
@@ -317,10 +350,10 @@ pub struct Trial {
     pub instance: usize,
     /// Whether a solution was found.
     pub solved: bool,
-    /// Time to the first solution (s, loop only).
-    pub duration_s: f64,
-    /// Cost of the best solution (s).
-    pub best_cost: f64,
+    /// Time to the first solution (s, loop only); None when unsolved.
+    pub duration_s: Option<f64>,
+    /// Cost of the best solution (s); None when unsolved.
+    pub best_cost: Option<f64>,
 }
 
 /// The validation set: problems and the planner settings every trial uses.
@@ -328,6 +361,9 @@ struct Validation {
     problems: Vec<Problem>,
     params: PlannerParams,
     seeds: usize,
+    /// A hash of everything the set depends on, so that a cached baseline is only reused for
+    /// the same set.
+    key: u64,
 }
 
 impl Validation {
@@ -343,8 +379,8 @@ impl Validation {
                 trials.push(Trial {
                     instance,
                     solved: !outcome.solutions.is_empty(),
-                    duration_s: outcome.solutions.first().map_or(f64::NAN, |s| s.time_s),
-                    best_cost: outcome.solutions.last().map_or(f64::NAN, |s| s.cost),
+                    duration_s: outcome.solutions.first().map(|s| s.time_s),
+                    best_cost: outcome.solutions.last().map(|s| s.cost),
                 });
             }
         }
@@ -357,21 +393,21 @@ impl Validation {
 /// same for the best cost (a ratio of 2 where nothing is comparable). Higher is better; the
 /// baseline scores about 10·p − 2 against itself.
 pub fn score(trials: &[Trial], baseline: &[Trial]) -> f64 {
-    let per_instance = |f: fn(&Trial) -> f64, instance: usize| {
+    let per_instance = |f: fn(&Trial) -> Option<f64>, instance: usize| {
         median(
             &baseline
                 .iter()
                 .filter(|t| t.solved && t.instance == instance)
-                .map(f)
+                .filter_map(f)
                 .collect::<Vec<_>>(),
         )
     };
-    let ratios = |f: fn(&Trial) -> f64| {
+    let ratios = |f: fn(&Trial) -> Option<f64>| {
         median(
             &trials
                 .iter()
                 .filter(|t| t.solved)
-                .filter_map(|t| per_instance(f, t.instance).map(|b| f(t) / b.max(1e-9)))
+                .filter_map(|t| Some(f(t)? / per_instance(f, t.instance)?.max(1e-9)))
                 .collect::<Vec<_>>(),
         )
         .unwrap_or(2.0)
@@ -534,10 +570,18 @@ fn validation(
     let mut params = default_params(robot.name());
     params.time_limit_s = config.evaluation.time_limit_s;
     params.max_iterations = Some(config.evaluation.max_iterations);
+    let key = crate::seed::stable_hash(&format!(
+        "{}\n{}\n{}\n{}",
+        config.robot,
+        toml::to_string(&config.evaluation)?,
+        toml::to_string(&dataset.instance)?,
+        toml::to_string(&params)?
+    ));
     Ok(Validation {
         problems,
         params,
         seeds: config.evaluation.seeds,
+        key,
     })
 }
 
@@ -549,10 +593,15 @@ fn baseline_trials(
     robot: &dyn Robot,
 ) -> anyhow::Result<Vec<Trial>> {
     let path = run.join("baseline.json");
-    if let Ok(text) = std::fs::read_to_string(&path)
-        && let Ok(trials) = serde_json::from_str::<Vec<Trial>>(&text)
-    {
-        return Ok(trials);
+    if let Ok(text) = std::fs::read_to_string(&path) {
+        match serde_json::from_str::<BaselineFile>(&text) {
+            Ok(file) if file.key == validation.key => return Ok(file.trials),
+            Ok(_) => {}
+            Err(e) => eprintln!(
+                "note: {}: unreadable ({e}); running the baseline again",
+                path.display()
+            ),
+        }
     }
     let library = rollout_library(
         robot,
@@ -563,9 +612,20 @@ fn baseline_trials(
         },
         false,
     );
-    let trials = validation.trials(|_, _| Box::new(LibrarySource::new(library.clone())));
-    write_atomic(&path, serde_json::to_string(&trials)?.as_bytes())?;
-    Ok(trials)
+    let file = BaselineFile {
+        key: validation.key,
+        trials: validation.trials(|_, _| Box::new(LibrarySource::new(library.clone()))),
+    };
+    write_atomic(&path, serde_json::to_string(&file)?.as_bytes())?;
+    Ok(file.trials)
+}
+
+/// `baseline.json`: the baseline's validation trials and the key of the validation set they
+/// were run on.
+#[derive(Debug, Serialize, Deserialize)]
+struct BaselineFile {
+    key: u64,
+    trials: Vec<Trial>,
 }
 
 /// Trains the run of `config` in the folder `run`, or resumes it there: after an interruption,
@@ -606,10 +666,16 @@ pub fn train(config: &TrainConfig, run: &Path, progress: bool) -> anyhow::Result
             ..Default::default()
         }
     };
+    if resuming {
+        let keep: Vec<usize> = std::iter::once(state.epoch)
+            .chain(state.best_epoch)
+            .collect();
+        prune_checkpoints(&run, &config.lengths, &keep)?;
+    }
     let mut trainers: Vec<Trainer> = Vec::with_capacity(data.len());
     for d in &data {
         let trainer = if resuming {
-            let dir = checkpoint_dir(&run, d.length, false);
+            let dir = checkpoint_dir(&run, d.length, state.epoch);
             let (trainer, meta) = Trainer::load(&dir)?;
             check_meta(&meta, robot.name(), d.length, &dir)?;
             trainer
@@ -672,6 +738,16 @@ pub fn train(config: &TrainConfig, run: &Path, progress: bool) -> anyhow::Result
             })
             .collect::<Result<_, _>>()?;
         train_s += block_clock.elapsed().as_secs_f64();
+        for (d, l) in data.iter().zip(&losses) {
+            if let Some(e) = l.iter().position(|v| !v.is_finite()) {
+                anyhow::bail!(
+                    "length {}: the loss diverged at epoch {} ({}); lower training.learning_rate (the last good checkpoints are kept)",
+                    d.length,
+                    start + e + 1,
+                    l[e]
+                );
+            }
+        }
         samples_done += block * data.iter().map(|d| d.samples.len()).sum::<usize>();
         state.epoch += block;
         let models = ModelSet::new(
@@ -702,16 +778,21 @@ pub fn train(config: &TrainConfig, run: &Path, progress: bool) -> anyhow::Result
         }
         let meta = |length: usize| serde_json::json!({"robot": config.robot, "length": length, "epoch": state.epoch});
         for (t, d) in trainers.iter().zip(&data) {
-            t.save(&checkpoint_dir(&run, d.length, false), &meta(d.length))?;
+            t.save(
+                &checkpoint_dir(&run, d.length, state.epoch),
+                &meta(d.length),
+            )?;
         }
         if state.best_score.is_none_or(|best| value > best) {
-            for (t, d) in trainers.iter().zip(&data) {
-                t.save(&checkpoint_dir(&run, d.length, true), &meta(d.length))?;
-            }
             state.best_score = Some(value);
             state.best_epoch = Some(state.epoch);
         }
+        // The commit: the block counts once the progress file names its checkpoints.
         write_atomic(&state_path, serde_json::to_string(&state)?.as_bytes())?;
+        let keep: Vec<usize> = std::iter::once(state.epoch)
+            .chain(state.best_epoch)
+            .collect();
+        prune_checkpoints(&run, &config.lengths, &keep)?;
         write_metrics(&state.metrics, &run.join("metrics.parquet"))?;
         plot(&state, &run.join("training.svg"))?;
         let mean_loss = losses
