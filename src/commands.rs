@@ -203,9 +203,24 @@ pub fn plan(args: &PlanArgs) -> anyhow::Result<bool> {
         params.heuristic_weight = w;
     }
     if let Some(c) = args.max_candidates {
-        params.max_candidates = c.max(1);
+        params.max_candidates = c;
     }
-    params.validate("command line")?;
+    params.validate("command line").map_err(|e| match e {
+        // The config was valid when loaded, so a bad value came from a flag: name it.
+        crate::error::InputError::Field { field, message, .. } => {
+            let flag = match field.as_str() {
+                "primitives" => "--num-primitives",
+                "time_limit_s" => "--time-limit",
+                "heuristic_weight" => "--weight",
+                "delta_min" => "--delta (below the config's delta_min)",
+                "max_candidates" => "--max-candidates",
+                "delta" => "--delta",
+                _ => "a flag",
+            };
+            anyhow::anyhow!("{flag}: {field}: {message}")
+        }
+        other => other.into(),
+    })?;
     let mut source: Box<dyn crate::planner::PrimitiveSource> = match args.model {
         Some(run) => {
             if args.primitives.is_some() || args.search_only {

@@ -118,6 +118,12 @@ impl PlannerParams {
         if !(self.delta > 0.0 && self.delta.is_finite()) {
             return bad("delta", "must be a positive number");
         }
+        if !(self.delta_min > 0.0 && self.delta_min <= self.delta) {
+            return bad("delta_min", "must be in (0, delta]");
+        }
+        if self.max_candidates == 0 {
+            return bad("max_candidates", "must be at least 1");
+        }
         if !(self.delta_factor > 0.0 && self.delta_factor <= 1.0) {
             return bad("delta_factor", "must be in (0, 1]");
         }
@@ -285,17 +291,17 @@ fn extract_primitives(
         .collect()
 }
 
-/// The planner defaults of `robot` from its embedded `configs/planner/<robot>.toml`.
+include!(concat!(env!("OUT_DIR"), "/embedded_planner_configs.rs"));
+
+/// The planner defaults of `robot` from its embedded `configs/planner/<robot>.toml`; the
+/// built-in `PlannerParams::default()` for a robot without one. (Every embedded config is
+/// tested to parse, validate and exist for every robot model.)
 pub fn default_params(robot: &str) -> PlannerParams {
-    let text = match robot {
-        "unicycle1_v0" => include_str!("../configs/planner/unicycle1_v0.toml"),
-        "unicycle1_v1" => include_str!("../configs/planner/unicycle1_v1.toml"),
-        "unicycle1_v2" => include_str!("../configs/planner/unicycle1_v2.toml"),
-        "unicycle2_v0" => include_str!("../configs/planner/unicycle2_v0.toml"),
-        "car1_v0" => include_str!("../configs/planner/car1_v0.toml"),
-        _ => return PlannerParams::default(),
-    };
-    toml::from_str(text).unwrap_or_default()
+    EMBEDDED_PLANNER_CONFIGS
+        .iter()
+        .find(|(name, _)| *name == robot)
+        .and_then(|(_, text)| toml::from_str(text).ok())
+        .unwrap_or_default()
 }
 
 /// The robot's planner defaults with `overrides` (a config's `[planner]` table) applied and

@@ -7,6 +7,9 @@ use std::sync::OnceLock;
 use plotters::coord::Shift;
 use plotters::prelude::*;
 
+use anyhow::Context;
+
+use crate::error::write_atomic;
 use crate::problem::Problem;
 use crate::robot::{BoxPart, MAX_PARTS};
 
@@ -57,33 +60,49 @@ pub fn render(
         .extension()
         .map(|e| e.to_string_lossy().to_lowercase())
         .unwrap_or_default();
-    let tmp = out.with_file_name(format!(
-        ".{}.tmp{}.{extension}",
-        out.file_stem()
-            .map(|s| s.to_string_lossy().into_owned())
-            .unwrap_or_default(),
-        std::process::id()
-    ));
-    if let Some(dir) = out.parent().filter(|d| !d.as_os_str().is_empty()) {
-        std::fs::create_dir_all(dir)?;
-    }
     match extension.as_str() {
         "svg" => {
-            let root = SVGBackend::new(&tmp, (width, height)).into_drawing_area();
-            draw(problem, overlay, &root, font_available())?;
-            root.present()?;
+            let mut svg = String::new();
+            {
+                let root = SVGBackend::with_string(&mut svg, (width, height)).into_drawing_area();
+                draw(problem, overlay, &root, font_available())?;
+                root.present()?;
+            }
+            write_atomic(out, svg.as_bytes())?;
         }
         "png" => {
-            let root = BitMapBackend::new(&tmp, (width, height)).into_drawing_area();
-            draw(problem, overlay, &root, font_available())?;
-            root.present()?;
+            // The PNG encoder writes to a path: a temp file beside `out`, renamed when complete
+            // and removed when drawing fails.
+            if let Some(dir) = out.parent().filter(|d| !d.as_os_str().is_empty()) {
+                std::fs::create_dir_all(dir).with_context(|| {
+                    format!("--out: cannot create the folder {}", dir.display())
+                })?;
+            }
+            let tmp = out.with_file_name(format!(
+                ".{}.tmp{}.png",
+                out.file_stem()
+                    .map(|s| s.to_string_lossy().into_owned())
+                    .unwrap_or_default(),
+                std::process::id()
+            ));
+            let drawn = (|| -> anyhow::Result<()> {
+                let root = BitMapBackend::new(&tmp, (width, height)).into_drawing_area();
+                draw(problem, overlay, &root, font_available())?;
+                root.present()?;
+                Ok(())
+            })();
+            if let Err(e) = drawn {
+                let _ = std::fs::remove_file(&tmp);
+                return Err(e.context(format!("cannot write {}", out.display())));
+            }
+            std::fs::rename(&tmp, out)
+                .with_context(|| format!("cannot write {}", out.display()))?;
         }
         other => anyhow::bail!(
             "{}: unsupported image format '{other}' (use .svg or .png)",
             out.display()
         ),
     }
-    std::fs::rename(&tmp, out)?;
     Ok(())
 }
 

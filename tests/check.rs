@@ -157,6 +157,21 @@ fn a_control_out_of_bounds_is_reported() {
 }
 
 #[test]
+fn a_value_that_is_not_a_number_is_never_feasible() {
+    let (problem, solution) = load("car1_v0", "kink_0");
+    for (k, i, is_state) in [(7, 0, true), (7, 3, true), (12, 1, false)] {
+        let (mut states, mut actions) = (solution.states.clone(), solution.actions.clone());
+        if is_state {
+            states[k][i] = f64::NAN;
+        } else {
+            actions[k][i] = f64::NAN;
+        }
+        let report = check(&problem, &states, &actions, CheckOptions::default());
+        assert!(!report.feasible, "NaN at {k}/{i}: {}", report.summary());
+    }
+}
+
+#[test]
 fn a_state_inside_an_obstacle_is_a_collision() {
     let (problem, solution) = load("car1_v0", "bugtrap_0");
     let mut states = solution.states.clone();

@@ -208,6 +208,11 @@ fn bad_input_gets_a_clear_error_naming_file_and_field() {
             &GOOD_PROBLEM.replace("min: [0, 0]", "min: [0, 0, 0]"),
             "environment.min",
         ),
+        (
+            "misspelled_obstacles",
+            &GOOD_PROBLEM.replace("obstacles:", "obstacle:"),
+            "obstacle",
+        ),
     ];
     for (name, problem, field) in problem_cases {
         let (code, text) = check_texts(name, problem, GOOD_SOLUTION);

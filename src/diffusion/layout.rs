@@ -193,7 +193,8 @@ pub fn decode_sample(robot: &dyn Robot, sample: &[f32], length: usize) -> Option
     states[..nx].copy_from_slice(&start[..nx]);
     let primitive = Primitive::new(nx, nu, states, actions).rolled_out(robot);
     let inside = (0..=length).all(|k| robot.state_violation(primitive.state(k)) <= 0.0);
-    (inside && features.iter().all(|v| v.is_finite())).then_some(primitive)
+    let finite = features.iter().all(|v| v.is_finite()) && sample.iter().all(|v| v.is_finite());
+    (inside && finite).then_some(primitive)
 }
 
 #[cfg(test)]

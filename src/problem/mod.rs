@@ -64,7 +64,7 @@ struct RawObstacle {
 }
 
 #[derive(Debug, Serialize, Deserialize)]
-#[serde(rename = "environment")]
+#[serde(rename = "environment", deny_unknown_fields)]
 struct RawEnvironment {
     min: Vec<f64>,
     max: Vec<f64>,
@@ -73,7 +73,7 @@ struct RawEnvironment {
 }
 
 #[derive(Debug, Serialize, Deserialize)]
-#[serde(rename = "robot")]
+#[serde(rename = "robot", deny_unknown_fields)]
 struct RawRobot {
     #[serde(rename = "type")]
     kind: String,

@@ -269,11 +269,18 @@ pub trait Robot: Send + Sync + std::fmt::Debug {
     }
 }
 
-/// The largest amount by which any component of `v` lies outside `[lb, ub]`.
+/// The largest amount by which any component of `v` lies outside `[lb, ub]`; infinite for a
+/// component that is not a number, so that NaN never passes as "within the bounds".
 pub fn bound_violation(v: &[f64], lb: &[f64], ub: &[f64]) -> f64 {
     v.iter()
         .zip(lb.iter().zip(ub))
-        .map(|(&vi, (&l, &u))| (l - vi).max(vi - u).max(0.0))
+        .map(|(&vi, (&l, &u))| {
+            if vi.is_nan() {
+                f64::INFINITY
+            } else {
+                (l - vi).max(vi - u).max(0.0)
+            }
+        })
         .fold(0.0, f64::max)
 }
 
