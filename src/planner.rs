@@ -172,6 +172,10 @@ pub struct PlanOutcome {
     pub iterations: Vec<IterationReport>,
     /// Wall time of the loop (s).
     pub time_s: f64,
+    /// True when the loop ran into its time limit: whatever ran then (a search, an
+    /// optimization, the next iteration) was cut short, so the outcome depends on the
+    /// machine's speed; false when it ended on its own (iteration budget, stop after first).
+    pub hit_time_limit: bool,
 }
 
 /// Runs kMP-db-A* on `problem` with primitives from `source`, seeded by `seed`.
@@ -188,6 +192,7 @@ pub fn plan(
         solutions: Vec::new(),
         iterations: Vec::new(),
         time_s: 0.0,
+        hit_time_limit: false,
     };
     let mut extracted: Vec<Primitive> = Vec::new();
     let mut rng = rng_for(seed, 0);
@@ -271,6 +276,7 @@ pub fn plan(
         }
     }
     outcome.time_s = clock.elapsed().as_secs_f64();
+    outcome.hit_time_limit = outcome.time_s >= params.time_limit_s;
     outcome
 }
 

@@ -228,11 +228,7 @@ fn solve_instance(
             &config.planner,
             seed,
         );
-        let budget_left = config
-            .planner
-            .max_iterations
-            .is_none_or(|most| outcome.iterations.len() < most);
-        hit_time_limit |= budget_left && !config.planner.stop_after_first;
+        hit_time_limit |= outcome.hit_time_limit;
         if let Some(first) = outcome.solutions.first() {
             firsts.push(first.time_s);
             repeats_solved += 1;

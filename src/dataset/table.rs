@@ -66,8 +66,8 @@ pub struct InstanceStats {
     pub density: f64,
     /// Number of boxes.
     pub obstacles: u32,
-    /// Whether a repeat stopped at the time limit rather than its iteration budget (its result
-    /// then depends on the machine's speed).
+    /// Whether a repeat ran into the time limit (its result then depends on the machine's
+    /// speed) rather than ending on its iteration budget.
     pub hit_time_limit: bool,
     /// Wall time of all repeats (s).
     pub wall_s: f64,
