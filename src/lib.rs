@@ -15,6 +15,7 @@ pub mod commands;
 pub mod dataset;
 pub mod diffusion;
 pub mod error;
+pub mod parquet_io;
 pub mod planner;
 pub mod primitive;
 pub mod problem;

@@ -31,7 +31,7 @@ fn help_lists_every_command() {
 
 #[test]
 fn commands_not_built_yet_say_so_and_fail() {
-    for command in ["tune", "bench"] {
+    for command in ["tune"] {
         let output = dbtrain(&[command, "--problem", "x.yaml"]);
         assert_eq!(output.status.code(), Some(2), "{command}");
         assert!(

@@ -16,7 +16,7 @@ use std::sync::atomic::{AtomicUsize, Ordering};
 use std::time::Instant;
 
 use anyhow::Context;
-use polars::prelude::{Column, DataFrame, ParquetWriter};
+use polars::prelude::{Column, DataFrame};
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
@@ -26,6 +26,7 @@ pub use report::{Machine, Summary, regrets, summarize};
 use crate::check::{CheckOptions, check_trajectory};
 use crate::diffusion::ModelSet;
 use crate::error::{InputError, write_atomic};
+use crate::parquet_io::write_parquet;
 use crate::planner::{LibrarySource, PlannerParams, PrimitiveSource, plan};
 use crate::primitive::{PrimitiveLibrary, RolloutConfig, rollout_library};
 use crate::problem::{Problem, generate_instance};
@@ -442,7 +443,7 @@ impl UnitContext<'_> {
 /// One row per trial.
 fn write_results(trials: &[Trial], path: &Path) -> anyhow::Result<()> {
     let text = |f: fn(&Trial) -> String| trials.iter().map(f).collect::<Vec<_>>();
-    let mut frame = DataFrame::new(
+    let frame = DataFrame::new(
         trials.len(),
         vec![
             Column::new("table".into(), text(|t| t.table.clone())),
@@ -508,8 +509,6 @@ fn write_results(trials: &[Trial], path: &Path) -> anyhow::Result<()> {
             ),
         ],
     )?;
-    let mut bytes = Vec::new();
-    ParquetWriter::new(&mut bytes).finish(&mut frame)?;
-    write_atomic(path, &bytes)?;
+    write_parquet(frame, path)?;
     Ok(())
 }

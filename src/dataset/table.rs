@@ -5,7 +5,8 @@ use std::path::Path;
 use polars::prelude::*;
 use serde::{Deserialize, Serialize};
 
-use crate::error::{InputError, write_atomic};
+use crate::error::InputError;
+use crate::parquet_io::{Table, list_column, read_parquet, write_parquet};
 
 /// One training sample: a window of a solution, with its conditions.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -80,26 +81,12 @@ fn syntax(path: &Path, e: PolarsError) -> InputError {
     }
 }
 
-fn list_column(name: &str, rows: &[DatasetRow], f: impl Fn(&DatasetRow) -> &[f64]) -> Column {
-    let lists: Vec<Series> = rows.iter().map(|r| Series::new("".into(), f(r))).collect();
-    Series::new(name.into(), lists).into_column()
-}
-
 fn u32s(name: &str, rows: &[DatasetRow], f: impl Fn(&DatasetRow) -> u32) -> Column {
     Column::new(name.into(), rows.iter().map(f).collect::<Vec<u32>>())
 }
 
 fn f64s(name: &str, rows: &[DatasetRow], f: impl Fn(&DatasetRow) -> f64) -> Column {
     Column::new(name.into(), rows.iter().map(f).collect::<Vec<f64>>())
-}
-
-fn write_frame(mut frame: DataFrame, path: &Path) -> Result<(), InputError> {
-    let mut bytes = Vec::new();
-    ParquetWriter::new(&mut bytes)
-        .with_compression(ParquetCompression::Zstd(None))
-        .finish(&mut frame)
-        .map_err(|e| syntax(path, e))?;
-    write_atomic(path, &bytes)
 }
 
 /// Writes rows (of one length) as Parquet, atomically.
@@ -123,7 +110,7 @@ pub fn write_rows(rows: &[DatasetRow], path: &Path) -> Result<(), InputError> {
         ],
     )
     .map_err(|e| syntax(path, e))?;
-    write_frame(frame, path)
+    write_parquet(frame, path)
 }
 
 /// Writes the per-instance statistics as Parquet, atomically.
@@ -161,52 +148,20 @@ pub fn write_stats(stats: &[InstanceStats], path: &Path) -> Result<(), InputErro
         ],
     )
     .map_err(|e| syntax(path, e))?;
-    write_frame(frame, path)
+    write_parquet(frame, path)
 }
 
 /// Reads a rows file written by `write_rows`; errors name the file and the column.
 pub fn read_rows(path: &Path) -> Result<Vec<DatasetRow>, InputError> {
     let file = path.display().to_string();
-    let bytes = std::fs::read(path).map_err(|e| InputError::io(path, e))?;
-    let frame = ParquetReader::new(std::io::Cursor::new(bytes))
-        .finish()
-        .map_err(|e| syntax(path, e))?;
-    let column = |name: &str| {
-        frame
-            .column(name)
-            .map_err(|_| InputError::field(&file, name, "column missing"))
+    let frame = read_parquet(path)?;
+    let table = Table {
+        frame: &frame,
+        file: &file,
     };
-    let bad = |name: &str, e: PolarsError| InputError::field(&file, name, e.to_string());
-    let ints = |name: &str| -> Result<Vec<u32>, InputError> {
-        let c = column(name)?.u32().map_err(|e| bad(name, e))?;
-        c.iter()
-            .enumerate()
-            .map(|(i, v)| v.ok_or_else(|| InputError::field(&file, format!("{name}[{i}]"), "null")))
-            .collect()
-    };
-    let floats = |name: &str| -> Result<Vec<f64>, InputError> {
-        let c = column(name)?.f64().map_err(|e| bad(name, e))?;
-        c.iter()
-            .enumerate()
-            .map(|(i, v)| v.ok_or_else(|| InputError::field(&file, format!("{name}[{i}]"), "null")))
-            .collect()
-    };
-    let lists = |name: &str| -> Result<Vec<Vec<f64>>, InputError> {
-        let values = column(name)?.list().map_err(|e| bad(name, e))?;
-        values
-            .amortized_iter()
-            .enumerate()
-            .map(|(i, row)| {
-                let row =
-                    row.ok_or_else(|| InputError::field(&file, format!("{name}[{i}]"), "null"))?;
-                let f = row
-                    .as_ref()
-                    .f64()
-                    .map_err(|e| InputError::field(&file, format!("{name}[{i}]"), e.to_string()))?;
-                Ok(f.into_no_null_iter().collect())
-            })
-            .collect()
-    };
+    let ints = |name: &str| table.u32s(name);
+    let floats = |name: &str| table.f64s(name);
+    let lists = |name: &str| table.lists(name);
     let (instance, solution, length) = (ints("instance")?, ints("solution")?, ints("length")?);
     let (start, actions) = (lists("start")?, lists("actions")?);
     let (cost, rel_cost, rel_loc) = (floats("cost")?, floats("rel_cost")?, floats("rel_loc")?);

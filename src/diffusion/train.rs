@@ -210,6 +210,12 @@ impl TrainConfig {
         if self.lengths.is_empty() || self.lengths.contains(&0) {
             return bad("lengths", "must list at least one length ≥ 1".into());
         }
+        let mut distinct = self.lengths.clone();
+        distinct.sort_unstable();
+        distinct.dedup();
+        if distinct.len() != self.lengths.len() {
+            return bad("lengths", "lists a length twice".into());
+        }
         if self.conditions.is_empty() {
             return bad("conditions", "must list at least one condition".into());
         }
@@ -682,7 +688,8 @@ pub fn train(config: &TrainConfig, run: &Path, progress: bool) -> anyhow::Result
         } else {
             let denoiser = config.denoiser(robot.as_ref(), d.length);
             let seed = derive_seed(config.seed, &[d.length as u64]);
-            Trainer::new(denoiser, &d.samples, &d.conditions, seed)?
+            Trainer::new(denoiser, &d.samples, &d.conditions, seed)
+                .with_context(|| format!("{}", rows_file(&config.dataset, d.length).display()))?
         };
         if !trainer.schedule().reaches_noise() {
             eprintln!(
@@ -735,8 +742,9 @@ pub fn train(config: &TrainConfig, run: &Path, progress: bool) -> anyhow::Result
                         )
                     })
                     .collect::<Result<Vec<f32>, _>>()
+                    .with_context(|| format!("{}", rows_file(&config.dataset, d.length).display()))
             })
-            .collect::<Result<_, _>>()?;
+            .collect::<anyhow::Result<_>>()?;
         train_s += block_clock.elapsed().as_secs_f64();
         for (d, l) in data.iter().zip(&losses) {
             if let Some(e) = l.iter().position(|v| !v.is_finite()) {
@@ -821,7 +829,7 @@ pub fn train(config: &TrainConfig, run: &Path, progress: bool) -> anyhow::Result
 }
 
 fn write_metrics(metrics: &[Metric], path: &Path) -> anyhow::Result<()> {
-    let mut frame = DataFrame::new(
+    let frame = DataFrame::new(
         metrics.len(),
         vec![
             Column::new(
@@ -842,9 +850,7 @@ fn write_metrics(metrics: &[Metric], path: &Path) -> anyhow::Result<()> {
             ),
         ],
     )?;
-    let mut bytes = Vec::new();
-    ParquetWriter::new(&mut bytes).finish(&mut frame)?;
-    write_atomic(path, &bytes)?;
+    crate::parquet_io::write_parquet(frame, path)?;
     Ok(())
 }
 

@@ -9,6 +9,7 @@ use serde::{Deserialize, Serialize};
 
 use super::{Primitive, PrimitiveLibrary};
 use crate::error::{InputError, write_atomic};
+use crate::parquet_io::{Table, list_column, read_parquet, write_parquet};
 use crate::robot::Robot;
 
 #[derive(Serialize, Deserialize)]
@@ -35,7 +36,7 @@ pub fn save_library(
     robot: &dyn Robot,
     path: &Path,
 ) -> Result<(), InputError> {
-    let bytes = if is_msgpack(path) {
+    if is_msgpack(path) {
         let data = library
             .primitives
             .iter()
@@ -52,27 +53,25 @@ pub fn save_library(
                     .collect(),
             })
             .collect();
-        rmp_serde::to_vec_named(&MsgpackLibrary { data }).map_err(|e| InputError::Syntax {
-            file: path.display().to_string(),
-            message: e.to_string(),
-        })?
+        let bytes =
+            rmp_serde::to_vec_named(&MsgpackLibrary { data }).map_err(|e| InputError::Syntax {
+                file: path.display().to_string(),
+                message: e.to_string(),
+            })?;
+        write_atomic(path, &bytes)
     } else {
-        parquet_bytes(library, robot).map_err(|e| InputError::Syntax {
+        let frame = library_frame(library, robot).map_err(|e| InputError::Syntax {
             file: path.display().to_string(),
             message: e.to_string(),
-        })?
-    };
-    write_atomic(path, &bytes)
+        })?;
+        write_parquet(frame, path)
+    }
 }
 
-fn parquet_bytes(library: &PrimitiveLibrary, robot: &dyn Robot) -> PolarsResult<Vec<u8>> {
+fn library_frame(library: &PrimitiveLibrary, robot: &dyn Robot) -> PolarsResult<DataFrame> {
     let n = library.len();
     let prims = &library.primitives;
-    let list = |name: &str, f: &dyn Fn(&Primitive) -> &[f64]| -> Column {
-        let rows: Vec<Series> = prims.iter().map(|p| Series::new("".into(), f(p))).collect();
-        Series::new(name.into(), rows).into_column()
-    };
-    let mut frame = DataFrame::new(
+    DataFrame::new(
         n,
         vec![
             Column::new("robot".into(), vec![library.robot.as_str(); n]),
@@ -80,47 +79,39 @@ fn parquet_bytes(library: &PrimitiveLibrary, robot: &dyn Robot) -> PolarsResult<
                 "length".into(),
                 prims.iter().map(|p| p.len() as u32).collect::<Vec<_>>(),
             ),
-            list("states", &|p| p.flat_states()),
-            list("actions", &|p| p.flat_actions()),
+            list_column("states", prims, |p| p.flat_states()),
+            list_column("actions", prims, |p| p.flat_actions()),
             Column::new(
                 "cost".into(),
                 prims.iter().map(|p| p.cost(robot.dt())).collect::<Vec<_>>(),
             ),
         ],
-    )?;
-    let mut bytes = Vec::new();
-    ParquetWriter::new(&mut bytes)
-        .with_compression(ParquetCompression::Zstd(None))
-        .finish(&mut frame)?;
-    Ok(bytes)
+    )
 }
 
 /// Reads a library and checks it against `robot`: the robot name (Parquet), the vector lengths,
 /// finite values, and that every primitive follows `step` (residual ≤ 1e-6) and starts canonical.
 pub fn load_library(path: &Path, robot: &dyn Robot) -> Result<PrimitiveLibrary, InputError> {
     let file = path.display().to_string();
-    let bytes = std::fs::read(path).map_err(|e| InputError::io(path, e))?;
-    let syntax = |message: String| InputError::Syntax {
-        file: file.clone(),
-        message,
-    };
     let rows: Vec<(Vec<f64>, Vec<f64>)> = if is_msgpack(path) {
-        let lib: MsgpackLibrary = rmp_serde::from_slice(&bytes)
-            .map_err(|e| syntax(format!("not a dynoplan msgpack library: {e}")))?;
+        let bytes = std::fs::read(path).map_err(|e| InputError::io(path, e))?;
+        let lib: MsgpackLibrary =
+            rmp_serde::from_slice(&bytes).map_err(|e| InputError::Syntax {
+                file: file.clone(),
+                message: format!("not a dynoplan msgpack library: {e}"),
+            })?;
         lib.data
             .into_iter()
             .map(|p| (p.states.concat(), p.actions.concat()))
             .collect()
     } else {
-        let frame = ParquetReader::new(std::io::Cursor::new(bytes))
-            .finish()
-            .map_err(|e| syntax(format!("not a readable Parquet file: {e}")))?;
-        let column = |name: &str| {
-            frame
-                .column(name)
-                .map_err(|_| InputError::field(&file, name, "column missing"))
+        let frame = read_parquet(path)?;
+        let table = Table {
+            frame: &frame,
+            file: &file,
         };
-        let robots = column("robot")?
+        let robots = table
+            .column("robot")?
             .str()
             .map_err(|e| InputError::field(&file, "robot", e.to_string()))?;
         if let Some(other) = robots.iter().flatten().find(|r| *r != robot.name()) {
@@ -133,26 +124,10 @@ pub fn load_library(path: &Path, robot: &dyn Robot) -> Result<PrimitiveLibrary, 
                 ),
             ));
         }
-        let lists = |name: &str| -> Result<Vec<Vec<f64>>, InputError> {
-            let values = column(name)?
-                .list()
-                .map_err(|e| InputError::field(&file, name, e.to_string()))?;
-            values
-                .amortized_iter()
-                .enumerate()
-                .map(|(i, row)| {
-                    let row = row
-                        .ok_or_else(|| InputError::field(&file, format!("{name}[{i}]"), "null"))?;
-                    let floats = row.as_ref().f64().map_err(|e| {
-                        InputError::field(&file, format!("{name}[{i}]"), e.to_string())
-                    })?;
-                    Ok(floats.into_no_null_iter().collect())
-                })
-                .collect()
-        };
-        lists("states")?
+        table
+            .lists("states")?
             .into_iter()
-            .zip(lists("actions")?)
+            .zip(table.lists("actions")?)
             .collect()
     };
     let (nx, nu) = (robot.nx(), robot.nu());
