@@ -49,31 +49,53 @@ pub struct CheckOptions {
 #[serde(tag = "kind", rename_all = "snake_case")]
 pub enum Violation {
     /// x₀ is too far from the start.
-    Start { error: f64, limit: f64 },
+    Start {
+        /// Distance of x₀ from the start.
+        error: f64,
+        /// The tolerance it exceeds.
+        limit: f64,
+    },
     /// x_K is too far from the goal.
-    Goal { distance: f64, limit: f64 },
+    Goal {
+        /// Distance of x_K from the goal.
+        distance: f64,
+        /// The tolerance it exceeds.
+        limit: f64,
+    },
     /// A step does not follow the dynamics.
     Dynamics {
+        /// Index of the worst state or action.
         step: usize,
+        /// The dynamics residual there (robot distance).
         residual: f64,
+        /// The tolerance it exceeds.
         limit: f64,
     },
     /// A state overlaps an obstacle.
     Collision {
+        /// Index of the worst state or action.
         step: usize,
+        /// Signed distance there (m; negative inside an obstacle).
         distance: f64,
+        /// The tolerance it exceeds.
         limit: f64,
     },
     /// A state is outside the map or the robot's state bounds (car: articulation).
     StateBounds {
+        /// Index of the worst state or action.
         step: usize,
+        /// How far outside the bounds.
         amount: f64,
+        /// The tolerance it exceeds.
         limit: f64,
     },
     /// A control is outside its bounds.
     ControlBounds {
+        /// Index of the worst state or action.
         step: usize,
+        /// How far outside the bounds.
         amount: f64,
+        /// The tolerance it exceeds.
         limit: f64,
     },
 }
@@ -142,7 +164,7 @@ pub struct CheckReport {
     pub start_error: f64,
     /// Distance of x_K from the goal.
     pub goal_distance: f64,
-    /// Largest dynamics residual and the step where it occurs.
+    /// Largest dynamics residual (its step is `max_dynamics_step`).
     pub max_dynamics_residual: f64,
     /// Step index of the largest dynamics residual.
     pub max_dynamics_step: usize,

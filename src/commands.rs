@@ -248,18 +248,16 @@ pub fn plan(args: &PlanArgs) -> anyhow::Result<bool> {
         }
     };
     let outcome = crate::planner::plan(&problem, source.as_mut(), &params, args.seed);
-    for it in outcome.iterations.iter().filter(|it| it.cost.is_some()) {
+    for it in &outcome.iterations {
+        let Some(cost) = it.cost else { continue };
         eprintln!(
-            "iteration {}: {} primitives, delta {:.3}: {} expansions in {:.3} s, optimizer {:.2} s{}",
+            "iteration {}: {} primitives, delta {:.3}: {} expansions in {:.3} s, optimizer {:.2} s -> solution, cost {cost:.1} s",
             it.iteration,
             it.primitives,
             it.delta,
             it.search.expansions,
             it.search.time_s,
             it.optimizer_s,
-            it.cost
-                .map(|c| format!(" -> solution, cost {c:.1} s"))
-                .unwrap_or_default()
         );
     }
     eprintln!(

@@ -8,17 +8,27 @@ pub enum InputError {
     /// A field has a missing, malformed or out-of-range value.
     #[error("{file}: {field}: {message}")]
     Field {
+        /// The file (or `command line`).
         file: String,
+        /// The field, as a path such as `robots[0].start`.
         field: String,
+        /// What is wrong.
         message: String,
     },
     /// The file is not valid YAML/TOML or does not have the expected structure.
     #[error("{file}: {message}")]
-    Syntax { file: String, message: String },
+    Syntax {
+        /// The file (or `command line`).
+        file: String,
+        /// What is wrong.
+        message: String,
+    },
     /// The file cannot be read or written.
     #[error("{path}: {source}")]
     Io {
+        /// The path concerned.
         path: PathBuf,
+        /// The underlying I/O error.
         source: std::io::Error,
     },
 }

@@ -3,10 +3,14 @@
 //! models generate for each problem.
 //!
 //! Modules follow the pipeline of DESIGN.md: `robot` (models), `problem` (problem and solution
-//! files, collision world, random instances), `check` (the feasibility judge), `render`
-//! (pictures), `dataset` (solved random instances cut into training rows), `diffusion` (the
-//! conditioned DDPMs, their training and the diffusion `PrimitiveSource`); `commands` and
+//! files, collision world, random instances), `check` (the feasibility judge), `primitive`
+//! (libraries: rollouts, boundary value problems, files), `search` (db-A*), `trajopt` (the
+//! repair of search results), `planner` (the kMP-db-A* loop), `dataset` (solved random
+//! instances cut into training rows), `diffusion` (the conditioned DDPMs, their training and the
+//! diffusion `PrimitiveSource`), `bench` (baseline vs model), `render` (pictures); `seed`,
+//! `stats`, `progress`, `parquet_io` and `error` are shared plumbing, and `commands` and
 //! `cli_instances` hold the work of the CLI commands.
+#![warn(missing_docs)]
 
 pub mod bench;
 pub mod check;

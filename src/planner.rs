@@ -2,8 +2,8 @@
 //! shrinking δ, each result repaired by trajectory optimization, every feasible improvement
 //! reported (anytime) and mined for new primitives.
 //!
-//! The planner sees primitives only through `PrimitiveSource` — the baseline library now, the
-//! diffusion sampler later — so it never knows where they come from.
+//! The planner sees primitives only through `PrimitiveSource` — the baseline library or the
+//! diffusion models' samples — so it never knows where they come from.
 
 use std::path::Path;
 use std::time::Instant;

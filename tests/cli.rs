@@ -31,15 +31,13 @@ fn help_lists_every_command() {
 
 #[test]
 fn commands_not_built_yet_say_so_and_fail() {
-    for command in ["tune"] {
-        let output = dbtrain(&[command, "--problem", "x.yaml"]);
-        assert_eq!(output.status.code(), Some(2), "{command}");
-        assert!(
-            stderr(&output).contains("not implemented yet"),
-            "{command}: {}",
-            stderr(&output)
-        );
-    }
+    let output = dbtrain(&["tune", "--problem", "x.yaml"]);
+    assert_eq!(output.status.code(), Some(2));
+    assert!(
+        stderr(&output).contains("not implemented yet"),
+        "{}",
+        stderr(&output)
+    );
 }
 
 #[test]

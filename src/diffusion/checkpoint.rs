@@ -38,16 +38,34 @@ pub enum CheckpointError {
     /// There is no checkpoint: the directory or its `checkpoint.json` does not exist (a fresh run
     /// starts here).
     #[error("{}: no checkpoint ({JSON_FILE} not found)", path.display())]
-    Missing { path: PathBuf },
+    Missing {
+        /// The file or folder concerned.
+        path: PathBuf,
+    },
     /// Reading or writing failed.
     #[error("{}: {source}", path.display())]
-    Io { path: PathBuf, source: io::Error },
+    Io {
+        /// The file or folder concerned.
+        path: PathBuf,
+        /// The underlying I/O error.
+        source: io::Error,
+    },
     /// A file is missing, truncated or not what it should be.
     #[error("{}: corrupt checkpoint: {message}", path.display())]
-    Corrupt { path: PathBuf, message: String },
+    Corrupt {
+        /// The file or folder concerned.
+        path: PathBuf,
+        /// What is wrong.
+        message: String,
+    },
     /// The weights or optimizer state do not fit the checkpoint's config.
     #[error("{}: does not match the checkpoint's config: {message}", path.display())]
-    Mismatch { path: PathBuf, message: String },
+    Mismatch {
+        /// The file or folder concerned.
+        path: PathBuf,
+        /// What is wrong.
+        message: String,
+    },
 }
 
 /// The contents of `checkpoint.json`.

@@ -28,23 +28,33 @@ pub enum DataError {
     /// Two per-sample inputs differ in length (samples vs conditions or weights).
     #[error("{what}: {got} rows for {expected} samples")]
     RowCount {
+        /// Which input: samples, conditions or weights.
         what: &'static str,
+        /// How many were given.
         got: usize,
+        /// How many the model expects.
         expected: usize,
     },
     /// A row has the wrong number of values.
     #[error("{what} row {row}: {got} values, the model takes {expected}")]
     RowLength {
+        /// Which input: samples, conditions or weights.
         what: &'static str,
+        /// Index of the offending row.
         row: usize,
+        /// How many were given.
         got: usize,
+        /// How many the model expects.
         expected: usize,
     },
     /// A value is NaN or infinite, or a weight negative.
     #[error("{what} row {row}: invalid value {value}")]
     Value {
+        /// Which input: samples, conditions or weights.
         what: &'static str,
+        /// Index of the offending row.
         row: usize,
+        /// The offending value.
         value: f32,
     },
     /// The batch size is 0.

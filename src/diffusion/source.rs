@@ -107,7 +107,15 @@ impl ModelSet {
                 })
                 .collect();
             let mut rng = rng_for(derive_seed(seed, &[slot as u64]), 0);
-            let samples = model.sample(&conditions, &mut rng).unwrap_or_default();
+            let samples = match model.sample(&conditions, &mut rng) {
+                Ok(samples) => samples,
+                Err(e) => {
+                    // Not expected (the sizes were checked at load): say so rather than
+                    // planning on silently fewer primitives.
+                    eprintln!("warning: the length-{length} model could not sample: {e}");
+                    Vec::new()
+                }
+            };
             cache.extend(
                 samples
                     .iter()

@@ -152,7 +152,7 @@ pub struct TrainConfig {
     pub robot: String,
     /// Dataset folder (made by `dbtrain dataset`).
     pub dataset: PathBuf,
-    /// Dataset config that builds `dataset` first when it has no manifest yet.
+    /// Dataset config that builds `dataset` first when its rows files are not there yet.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub dataset_config: Option<PathBuf>,
     /// Primitive lengths, one model each (each must be in the dataset).

@@ -63,8 +63,10 @@ pub struct BvpReport {
     pub solved: usize,
 }
 
-/// Builds a library by solving boundary value problems; parallel, and the result depends only
-/// on `config`. Fewer than `count` primitives come back only if nearly every problem fails.
+/// Builds a library by solving boundary value problems, in parallel. Which problems are drawn
+/// depends only on `config`; which of them are solved can also depend on the machine's speed,
+/// since each optimization has a wall-time limit (`time_limit_s`) besides its iteration budget.
+/// Fewer than `count` primitives come back only if nearly every problem fails.
 pub fn bvp_library(
     robot: Arc<dyn Robot>,
     config: &BvpConfig,

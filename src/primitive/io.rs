@@ -90,7 +90,8 @@ fn library_frame(library: &PrimitiveLibrary, robot: &dyn Robot) -> PolarsResult<
 }
 
 /// Reads a library and checks it against `robot`: the robot name (Parquet), the vector lengths,
-/// finite values, and that every primitive follows `step` (residual ≤ 1e-6) and starts canonical.
+/// finite values, and that every primitive follows `step` (residual ≤ 1e-6); a primitive that
+/// does not start at the origin is translated there.
 pub fn load_library(path: &Path, robot: &dyn Robot) -> Result<PrimitiveLibrary, InputError> {
     let file = path.display().to_string();
     let rows: Vec<(Vec<f64>, Vec<f64>)> = if is_msgpack(path) {

@@ -410,6 +410,7 @@ impl CollisionWorld {
         grad: &mut [f64],
     ) {
         let nx = robot.nx();
+        debug_assert!(nx <= MAX_NX);
         grad[..nx].fill(0.0);
         if sd.obstacle.is_none() {
             return;
@@ -422,6 +423,5 @@ impl CollisionWorld {
         grad[1] = -ny_;
         let arm = [sd.point[0] - x[0], sd.point[1] - x[1]];
         grad[part.angle_index] = -(nx_ * -arm[1] + ny_ * arm[0]);
-        debug_assert!(nx <= MAX_NX);
     }
 }

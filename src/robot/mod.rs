@@ -93,17 +93,28 @@ pub struct ModelSpec {
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum MetricTerm {
     /// Euclidean distance of the position (components 0 and 1), in m; `max_rate` in m/s.
-    Position { weight: f64, max_rate: f64 },
+    Position {
+        /// Weight of this term in the distance.
+        weight: f64,
+        /// Largest rate of change (unit per second), for the time lower bound.
+        max_rate: f64,
+    },
     /// SO(2) distance of one angle component (rad); `max_rate` in rad/s.
     Angle {
+        /// The state component.
         index: usize,
+        /// Weight of this term in the distance.
         weight: f64,
+        /// Largest rate of change (unit per second), for the time lower bound.
         max_rate: f64,
     },
     /// Absolute difference of one real component; `max_rate` in its unit per second.
     Linear {
+        /// The state component.
         index: usize,
+        /// Weight of this term in the distance.
         weight: f64,
+        /// Largest rate of change (unit per second), for the time lower bound.
         max_rate: f64,
     },
 }
@@ -323,10 +334,20 @@ pub fn finite_difference_jacobians<R: Robot + ?Sized>(
 pub enum RobotError {
     /// No embedded model has this type name.
     #[error("unknown robot type '{name}' (known: {known})")]
-    Unknown { name: String, known: String },
+    Unknown {
+        /// The type name.
+        name: String,
+        /// The type names that exist.
+        known: String,
+    },
     /// The model file is not valid YAML or misses a parameter.
     #[error("model '{name}': {message}")]
-    Model { name: String, message: String },
+    Model {
+        /// The type name.
+        name: String,
+        /// What is wrong.
+        message: String,
+    },
 }
 
 /// Type names of all embedded robot models, sorted.
@@ -363,7 +384,7 @@ pub fn robot_from_model(name: &str, yaml: &str) -> Result<Box<dyn Robot>, RobotE
     Ok(robot)
 }
 
-/// Writes the box of size `size` (full side lengths, m) centred at `center` with heading `angle`.
+/// The box of size `size` (full side lengths, m) centred at `center` with heading `angle`.
 fn posed_box(center: [f64; 2], angle: f64, size: [f64; 2], angle_index: usize) -> BoxPart {
     BoxPart {
         center,

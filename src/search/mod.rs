@@ -331,12 +331,14 @@ pub fn search(
             // The goal inside the primitive (distances only) decides where it ends.
             let mut reached = prim.len();
             let mut goal_inside = false;
-            for k in (1..=prim.len()).filter(|_| goal_in_reach) {
-                moved[..nx].copy_from_slice(prim.state(k));
-                robot.translate(&mut moved[..nx], offset);
-                if robot.distance(&moved[..nx], &problem.goal) <= delta {
-                    (reached, goal_inside) = (k, true);
-                    break;
+            if goal_in_reach {
+                for k in 1..=prim.len() {
+                    moved[..nx].copy_from_slice(prim.state(k));
+                    robot.translate(&mut moved[..nx], offset);
+                    if robot.distance(&moved[..nx], &problem.goal) <= delta {
+                        (reached, goal_inside) = (k, true);
+                        break;
+                    }
                 }
             }
             let mut state = [0.0; MAX_NX];
@@ -419,7 +421,6 @@ fn extract(
     goal: u32,
 ) -> SearchSolution {
     let robot = problem.robot.as_ref();
-    let nx = robot.nx();
     let mut chain = Vec::new();
     let mut id = goal;
     while nodes[id as usize].parent != u32::MAX {
@@ -452,7 +453,6 @@ fn extract(
             actions.push(prim.action(k).to_vec());
         }
     }
-    let _ = nx;
     SearchSolution {
         states,
         actions,

@@ -79,7 +79,8 @@ pub struct TrajoptResult {
     pub states: Vec<Vec<f64>>,
     /// Controls u₀..u_{K−1}.
     pub actions: Vec<Vec<f64>>,
-    /// True when both phases met the tolerance.
+    /// True when every phase ended within its tolerance (`free_time_tolerance` for the
+    /// free-time phase, `tolerance` for the fixed-time one).
     pub converged: bool,
     /// SQP iterations over both phases.
     pub iterations: usize,
@@ -196,6 +197,13 @@ fn sqp(
     deadline: Instant,
     workspace: &mut qp::QpWorkspace,
 ) -> (usize, bool) {
+    // The free-time phase only has to get close: the fixed-time phase that follows (after
+    // resampling) makes the dynamics exact.
+    let tolerance = if free_time {
+        params.free_time_tolerance
+    } else {
+        params.tolerance
+    };
     let mut radius = params.trust_region;
     let (mut current, _) = merit(problem, world, t, params);
     let mut iterations = 0;
@@ -227,13 +235,6 @@ fn sqp(
             let settled = current - value <= 1e-3 * current.abs().max(1.0) || step <= 1e-4;
             *t = candidate;
             current = value;
-            // The free-time phase only has to get close: the fixed-time phase that follows
-            // (after resampling) makes the dynamics exact.
-            let tolerance = if free_time {
-                params.free_time_tolerance
-            } else {
-                params.tolerance
-            };
             if violation <= tolerance && settled {
                 return (iterations, true);
             }
@@ -246,12 +247,12 @@ fn sqp(
             radius = 0.3 * radius.min(step);
             if radius < 1e-7 {
                 let (_, violation) = merit(problem, world, t, params);
-                return (iterations, violation <= params.tolerance);
+                return (iterations, violation <= tolerance);
             }
         }
     }
     let (_, violation) = merit(problem, world, t, params);
-    (iterations, violation <= params.tolerance)
+    (iterations, violation <= tolerance)
 }
 
 /// Resamples a time-scaled trajectory to the robot's dt: K' = round(s·K) steps, states
