@@ -69,6 +69,21 @@ impl InputError {
     }
 }
 
+/// Parses TOML config text into `T`; a syntax or structure error names `file`.
+pub fn parse_toml<T: serde::de::DeserializeOwned>(text: &str, file: &str) -> Result<T, InputError> {
+    toml::from_str(text).map_err(|e| InputError::Syntax {
+        file: file.to_string(),
+        message: e.to_string(),
+    })
+}
+
+/// Checks a config's `robot` field: an embedded robot type name.
+pub fn check_robot(file: &str, robot: &str) -> Result<(), InputError> {
+    crate::robot::robot_by_name(robot)
+        .map(|_| ())
+        .map_err(|e| InputError::field(file, "robot", e.to_string()))
+}
+
 /// Checks a config's `name` field, which becomes an output folder name: not empty, no path
 /// separators, no leading dot.
 pub fn check_name(file: &str, name: &str) -> Result<(), InputError> {

@@ -20,6 +20,7 @@ pub mod dataset;
 pub mod diffusion;
 pub mod error;
 pub mod parquet_io;
+pub mod parts;
 pub mod planner;
 pub mod primitive;
 pub mod problem;

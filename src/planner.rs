@@ -11,7 +11,7 @@ use std::time::Instant;
 use serde::{Deserialize, Serialize};
 
 use crate::check::{CheckOptions, check_trajectory};
-use crate::error::{InputError, read_text};
+use crate::error::{InputError, parse_toml, read_text};
 use crate::primitive::{Primitive, PrimitiveLibrary, cut_into_pieces};
 use crate::problem::{AnytimeSolution, Problem};
 use crate::search::{SearchParams, SearchStats, primitive_index, search};
@@ -97,12 +97,9 @@ impl Default for PlannerParams {
 impl PlannerParams {
     /// Reads a planner config (TOML); missing fields take the defaults.
     pub fn load(path: &Path) -> Result<PlannerParams, InputError> {
-        let text = read_text(path)?;
-        let params: PlannerParams = toml::from_str(&text).map_err(|e| InputError::Syntax {
-            file: path.display().to_string(),
-            message: e.to_string(),
-        })?;
-        params.validate(&path.display().to_string())?;
+        let file = path.display().to_string();
+        let params: PlannerParams = parse_toml(&read_text(path)?, &file)?;
+        params.validate(&file)?;
         Ok(params)
     }
 

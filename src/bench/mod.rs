@@ -154,23 +154,13 @@ fn part_path(out: &Path, unit: &Unit, instances: &[Instance]) -> PathBuf {
 
 /// Reads a part, checking that it was made with this config; None when the file is absent.
 fn read_part(path: &Path, config: &BenchConfig) -> Result<Option<Part>, InputError> {
-    let bytes = match std::fs::read(path) {
-        Ok(bytes) => bytes,
-        Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(None),
-        Err(e) => return Err(InputError::io(path, e)),
-    };
-    let part: Part = rmp_serde::from_slice(&bytes).map_err(|e| InputError::Syntax {
-        file: path.display().to_string(),
-        message: format!("not a bench part file: {e}"),
-    })?;
-    if part.fingerprint != config.fingerprint() {
-        return Err(InputError::field(
-            &path.display().to_string(),
-            "fingerprint",
-            "was written with a different bench config; use another name or --out, or remove the folder",
-        ));
+    crate::parts::read_part(path, config.fingerprint(), "bench")
+}
+
+impl crate::parts::Stamped for Part {
+    fn fingerprint(&self) -> u64 {
+        self.fingerprint
     }
-    Ok(Some(part))
 }
 
 /// The random instances (saved under `out/instances/`) and the canonical ones.
@@ -302,8 +292,7 @@ pub fn run(config: &BenchConfig, out: &Path, progress: bool) -> anyhow::Result<B
                     fingerprint: config.fingerprint(),
                     trials,
                 };
-                let bytes = rmp_serde::to_vec_named(&part).context("encoding a part file")?;
-                write_atomic(&part_path(out, unit, &instances), &bytes)?;
+                crate::parts::write_part(&part_path(out, unit, &instances), &part)?;
                 let n = (done.fetch_add(1, Ordering::Relaxed) + 1) * config.trials;
                 bar.set_message(format!(
                     "solved: baseline {}/{n}, model {}/{n}",

@@ -5,10 +5,10 @@ use std::sync::Arc;
 
 use serde::{Deserialize, Serialize};
 
-use crate::error::{InputError, check_name, read_text};
+use crate::error::{InputError, check_name, check_robot, parse_toml, read_text};
 use crate::planner::{PlannerParams, params_with_overrides};
 use crate::problem::InstanceParams;
-use crate::robot::{Robot, robot_by_name, robot_names};
+use crate::robot::{Robot, robot_by_name};
 
 /// A dataset config as written in the file; every field but `robot` and `instances` optional.
 #[derive(Debug, Clone, Deserialize)]
@@ -81,21 +81,9 @@ impl DatasetConfig {
     /// Parses and validates config TOML; `file` names the source in errors, `stem` is the
     /// default name.
     pub fn from_toml(text: &str, file: &str, stem: &str) -> Result<DatasetConfig, InputError> {
-        let raw: RawConfig = toml::from_str(text).map_err(|e| InputError::Syntax {
-            file: file.to_string(),
-            message: e.to_string(),
-        })?;
+        let raw: RawConfig = parse_toml(text, file)?;
+        check_robot(file, &raw.robot)?;
         let bad = |field: &str, message: String| Err(InputError::field(file, field, message));
-        if robot_by_name(&raw.robot).is_err() {
-            return bad(
-                "robot",
-                format!(
-                    "unknown robot '{}' (known: {})",
-                    raw.robot,
-                    robot_names().join(", ")
-                ),
-            );
-        }
         if raw.instances == 0 {
             return bad("instances", "must be at least 1".into());
         }

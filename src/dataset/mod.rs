@@ -102,23 +102,13 @@ pub fn rows_file(dir: &Path, length: usize) -> PathBuf {
 
 /// Reads a part, checking that it was made with this config; None when the file is absent.
 fn read_part(path: &Path, config: &DatasetConfig) -> Result<Option<Part>, InputError> {
-    let bytes = match std::fs::read(path) {
-        Ok(bytes) => bytes,
-        Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(None),
-        Err(e) => return Err(InputError::io(path, e)),
-    };
-    let part: Part = rmp_serde::from_slice(&bytes).map_err(|e| InputError::Syntax {
-        file: path.display().to_string(),
-        message: format!("not a dataset part file: {e}"),
-    })?;
-    if part.fingerprint != config.fingerprint() {
-        return Err(InputError::field(
-            &path.display().to_string(),
-            "fingerprint",
-            "was written with a different dataset config; use another name or --out, or remove the folder",
-        ));
+    crate::parts::read_part(path, config.fingerprint(), "dataset")
+}
+
+impl crate::parts::Stamped for Part {
+    fn fingerprint(&self) -> u64 {
+        self.fingerprint
     }
-    Ok(Some(part))
 }
 
 /// Builds (or resumes) the dataset of `config` in `out` for the instances of `shard`; merges the
@@ -169,8 +159,7 @@ pub fn run(
         .par_iter()
         .try_for_each(|&index| -> anyhow::Result<()> {
             let part = solve_instance(config, robot.as_ref(), &libraries, index, out)?;
-            let bytes = rmp_serde::to_vec_named(&part).context("encoding a part file")?;
-            write_atomic(&part_path(out, index), &bytes)?;
+            crate::parts::write_part(&part_path(out, index), &part)?;
             let n = done.fetch_add(1, Ordering::Relaxed) + 1;
             let s = solved.fetch_add(usize::from(part.stats.solved), Ordering::Relaxed)
                 + usize::from(part.stats.solved);

@@ -20,7 +20,7 @@ use super::layout::{
 use super::source::ModelSet;
 use super::{DenoiserConfig, ScheduleKind, Trainer};
 use crate::dataset::{DatasetConfig, Shard, read_rows, rows_file};
-use crate::error::{InputError, check_name, read_text, write_atomic};
+use crate::error::{InputError, check_name, check_robot, parse_toml, read_text, write_atomic};
 use crate::planner::{LibrarySource, PlannerParams, PrimitiveSource, default_params, plan};
 use crate::primitive::{RolloutConfig, rollout_library};
 use crate::problem::{Problem, generate_instance};
@@ -185,11 +185,7 @@ impl TrainConfig {
     /// Reads and validates a config; errors name the file and the field.
     pub fn load(path: &Path) -> Result<TrainConfig, InputError> {
         let file = path.display().to_string();
-        let mut config: TrainConfig =
-            toml::from_str(&read_text(path)?).map_err(|e| InputError::Syntax {
-                file: file.clone(),
-                message: e.to_string(),
-            })?;
+        let mut config: TrainConfig = parse_toml(&read_text(path)?, &file)?;
         if config.name.is_empty() {
             config.name = path
                 .file_stem()
@@ -203,9 +199,7 @@ impl TrainConfig {
 
     fn validate(&self, file: &str) -> Result<(), InputError> {
         let bad = |field: &str, message: String| Err(InputError::field(file, field, message));
-        if let Err(e) = robot_by_name(&self.robot) {
-            return bad("robot", e.to_string());
-        }
+        check_robot(file, &self.robot)?;
         check_name(file, &self.name)?;
         if self.lengths.is_empty() || self.lengths.contains(&0) {
             return bad("lengths", "must list at least one length ≥ 1".into());
