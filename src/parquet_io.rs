@@ -61,11 +61,13 @@ impl Table<'_> {
         InputError::field(self.file, format!("{name}[{row}]"), "null")
     }
 
-    /// Column `name` as u32 values, none of them null.
-    pub fn u32s(&self, name: &str) -> Result<Vec<u32>, InputError> {
-        let values = self
-            .column(name)?
-            .u32()
+    /// Column `name` as values of one numeric type (`typed` picks it), none of them null.
+    fn values<T: PolarsNumericType>(
+        &self,
+        name: &str,
+        typed: impl Fn(&Column) -> PolarsResult<&ChunkedArray<T>>,
+    ) -> Result<Vec<T::Native>, InputError> {
+        let values = typed(self.column(name)?)
             .map_err(|e| InputError::field(self.file, name, e.to_string()))?;
         values
             .iter()
@@ -74,17 +76,14 @@ impl Table<'_> {
             .collect()
     }
 
+    /// Column `name` as u32 values, none of them null.
+    pub fn u32s(&self, name: &str) -> Result<Vec<u32>, InputError> {
+        self.values(name, |c| c.u32())
+    }
+
     /// Column `name` as f64 values, none of them null.
     pub fn f64s(&self, name: &str) -> Result<Vec<f64>, InputError> {
-        let values = self
-            .column(name)?
-            .f64()
-            .map_err(|e| InputError::field(self.file, name, e.to_string()))?;
-        values
-            .iter()
-            .enumerate()
-            .map(|(i, v)| v.ok_or_else(|| self.null(name, i)))
-            .collect()
+        self.values(name, |c| c.f64())
     }
 
     /// Column `name` as lists of f64, neither a list nor a value in one null.
