@@ -29,7 +29,12 @@ pub fn derive_seed(seed: u64, path: &[u64]) -> u64 {
 /// A stable 64-bit hash (FNV-1a) of `text`, the same on every machine and build: fingerprints
 /// of configs stored in part files, so that a rerun never mixes parts of different configs.
 pub fn stable_hash(text: &str) -> u64 {
-    text.bytes().fold(0xcbf2_9ce4_8422_2325, |h, b| {
+    stable_hash_bytes(text.as_bytes())
+}
+
+/// `stable_hash` of raw bytes (e.g. the digests of checkpoint weight files).
+pub fn stable_hash_bytes(bytes: &[u8]) -> u64 {
+    bytes.iter().fold(0xcbf2_9ce4_8422_2325, |h, &b| {
         (h ^ u64::from(b)).wrapping_mul(0x0000_0100_0000_01b3)
     })
 }

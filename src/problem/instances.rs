@@ -8,7 +8,6 @@
 //! so that the file holds exactly the instance that was checked.
 
 use std::collections::VecDeque;
-use std::fmt::Write;
 use std::path::Path;
 use std::sync::Arc;
 
@@ -627,33 +626,7 @@ impl Instance {
     /// The instance file: dynobench problem YAML (vectors in flow style) followed by the
     /// top-level `generation:` map, which `Problem::load` ignores.
     pub fn to_yaml(&self) -> String {
-        let p = &self.problem;
-        let vector = |v: &[f64]| {
-            let items: Vec<String> = v.iter().map(|x| format!("{x:?}")).collect();
-            format!("[{}]", items.join(", "))
-        };
-        let mut out = String::new();
-        if let Some(name) = &p.name {
-            let _ = writeln!(out, "name: {name}");
-        }
-        let env = &p.environment;
-        let _ = writeln!(out, "environment:");
-        let _ = writeln!(out, "  min: {}", vector(&env.min));
-        let _ = writeln!(out, "  max: {}", vector(&env.max));
-        if env.obstacles.is_empty() {
-            let _ = writeln!(out, "  obstacles: []");
-        } else {
-            let _ = writeln!(out, "  obstacles:");
-        }
-        for o in &env.obstacles {
-            let _ = writeln!(out, "    - type: box");
-            let _ = writeln!(out, "      center: {}", vector(&o.center));
-            let _ = writeln!(out, "      size: {}", vector(&o.size));
-        }
-        let _ = writeln!(out, "robots:");
-        let _ = writeln!(out, "  - type: {}", p.robot.name());
-        let _ = writeln!(out, "    start: {}", vector(&p.start));
-        let _ = writeln!(out, "    goal: {}", vector(&p.goal));
+        let mut out = self.problem.to_yaml();
         let section = GenerationSection {
             generation: &self.generation,
         };

@@ -5,10 +5,11 @@ mod collision;
 mod instances;
 mod solution;
 
+use std::fmt::Write as _;
 use std::path::Path;
 use std::sync::Arc;
 
-use serde::{Deserialize, Serialize};
+use serde::Deserialize;
 
 pub use collision::{CollisionWorld, SignedDistance};
 pub use instances::{
@@ -54,7 +55,7 @@ pub struct Problem {
     pub goal: Vec<f64>,
 }
 
-#[derive(Debug, Serialize, Deserialize)]
+#[derive(Debug, Deserialize)]
 #[serde(rename = "obstacle", deny_unknown_fields)]
 struct RawObstacle {
     #[serde(rename = "type")]
@@ -63,7 +64,7 @@ struct RawObstacle {
     size: Vec<f64>,
 }
 
-#[derive(Debug, Serialize, Deserialize)]
+#[derive(Debug, Deserialize)]
 #[serde(rename = "environment", deny_unknown_fields)]
 struct RawEnvironment {
     min: Vec<f64>,
@@ -72,7 +73,7 @@ struct RawEnvironment {
     obstacles: Vec<RawObstacle>,
 }
 
-#[derive(Debug, Serialize, Deserialize)]
+#[derive(Debug, Deserialize)]
 #[serde(rename = "robot", deny_unknown_fields)]
 struct RawRobot {
     #[serde(rename = "type")]
@@ -81,10 +82,10 @@ struct RawRobot {
     goal: Vec<f64>,
 }
 
-#[derive(Debug, Serialize, Deserialize)]
+#[derive(Debug, Deserialize)]
 #[serde(rename = "problem")]
 struct RawProblem {
-    #[serde(default, skip_serializing_if = "Option::is_none")]
+    #[serde(default)]
     name: Option<String>,
     environment: RawEnvironment,
     robots: Vec<RawRobot>,
@@ -261,28 +262,34 @@ impl Problem {
 
     /// The problem as dynobench YAML.
     pub fn to_yaml(&self) -> String {
-        let raw = RawProblem {
-            name: self.name.clone(),
-            environment: RawEnvironment {
-                min: self.environment.min.to_vec(),
-                max: self.environment.max.to_vec(),
-                obstacles: self
-                    .environment
-                    .obstacles
-                    .iter()
-                    .map(|o| RawObstacle {
-                        kind: "box".to_string(),
-                        center: o.center.to_vec(),
-                        size: o.size.to_vec(),
-                    })
-                    .collect(),
-            },
-            robots: vec![RawRobot {
-                kind: self.robot.name().to_string(),
-                start: self.start.clone(),
-                goal: self.goal.clone(),
-            }],
-        };
-        serde_yaml_ng::to_string(&raw).expect("plain numbers and strings always serialize")
+        let mut out = String::new();
+        if let Some(name) = &self.name {
+            let _ = writeln!(out, "name: {name}");
+        }
+        let env = &self.environment;
+        let _ = writeln!(out, "environment:");
+        let _ = writeln!(out, "  min: {}", flow_vector(&env.min));
+        let _ = writeln!(out, "  max: {}", flow_vector(&env.max));
+        if env.obstacles.is_empty() {
+            let _ = writeln!(out, "  obstacles: []");
+        } else {
+            let _ = writeln!(out, "  obstacles:");
+        }
+        for o in &env.obstacles {
+            let _ = writeln!(out, "    - type: box");
+            let _ = writeln!(out, "      center: {}", flow_vector(&o.center));
+            let _ = writeln!(out, "      size: {}", flow_vector(&o.size));
+        }
+        let _ = writeln!(out, "robots:");
+        let _ = writeln!(out, "  - type: {}", self.robot.name());
+        let _ = writeln!(out, "    start: {}", flow_vector(&self.start));
+        let _ = writeln!(out, "    goal: {}", flow_vector(&self.goal));
+        out
     }
+}
+
+/// A vector in YAML flow style, `[1.0, 2.5]`, with every digit Rust needs to read it back exactly.
+pub(crate) fn flow_vector(v: &[f64]) -> String {
+    let items: Vec<String> = v.iter().map(|x| format!("{x:?}")).collect();
+    format!("[{}]", items.join(", "))
 }

@@ -71,8 +71,7 @@ fn write_vectors(out: &mut String, key: &str, rows: &[Vec<f64>], indent: &str) {
     }
     let _ = writeln!(out, "{indent}{key}:");
     for row in rows {
-        let items: Vec<String> = row.iter().map(|v| format!("{v:?}")).collect();
-        let _ = writeln!(out, "{indent}  - [{}]", items.join(", "));
+        let _ = writeln!(out, "{indent}  - {}", super::flow_vector(row));
     }
 }
 
