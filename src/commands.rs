@@ -431,3 +431,26 @@ pub fn bench(config: &Path, out: Option<&Path>) -> anyhow::Result<()> {
     );
     Ok(())
 }
+
+/// `dbtrain tune`: runs (or resumes) the successive-halving search of a tune config in `out`
+/// (default `runs/<name>/tune/`) and prints its report.
+pub fn tune(config: &Path, out: Option<&Path>) -> anyhow::Result<()> {
+    let config = crate::tune::TuneConfig::load(config)?;
+    let out = out.map_or_else(
+        || Path::new("runs").join(&config.name).join("tune"),
+        Path::to_path_buf,
+    );
+    let run = crate::tune::run(&config, &out, true)?;
+    let report = std::fs::read_to_string(run.out.join("report.md")).unwrap_or_default();
+    println!("{report}");
+    eprintln!(
+        "tune: {} trial×rung trainings now ({} results in all) in {:.1} s; best trial {} ({}); its config: {}",
+        run.trained,
+        run.results.len(),
+        run.wall_s,
+        run.best,
+        run.best_run.display(),
+        run.out.join("best.toml").display()
+    );
+    Ok(())
+}

@@ -31,3 +31,4 @@ pub mod search;
 pub mod seed;
 pub mod stats;
 pub mod trajopt;
+pub mod tune;

@@ -13,13 +13,6 @@ struct Cli {
     command: Command,
 }
 
-/// Arguments of a command that a later release builds; accepted so that it can say so.
-#[derive(clap::Args)]
-struct Pending {
-    #[arg(trailing_var_arg = true, allow_hyphen_values = true, hide = true)]
-    args: Vec<String>,
-}
-
 #[derive(Subcommand)]
 enum Command {
     /// Plan a trajectory for one problem with kMP-db-A* (anytime): repeated db-A* searches with
@@ -171,8 +164,19 @@ enum Command {
         #[arg(long)]
         out: Option<PathBuf>,
     },
-    /// Successive-halving search over training hyperparameters. [not built yet]
-    Tune(Pending),
+    /// Search training hyperparameters by successive halving (paper §VI): trial configs drawn
+    /// from a space around a base training config, each trained for a few epochs and scored by
+    /// the planner on the validation set; the best 1/η go on with η times the epochs. Writes
+    /// runs/<name>/tune/ (one training run per trial, report.md, results.parquet, best.toml);
+    /// resumable.
+    Tune {
+        /// Tune config (TOML, see configs/tune/).
+        #[arg(long)]
+        config: PathBuf,
+        /// Output folder; default runs/<name>/tune/.
+        #[arg(long)]
+        out: Option<PathBuf>,
+    },
     /// Benchmark a trained run against the baseline (paper §VI): random instances and canonical
     /// problems × trials, both arms with the same planner seeds, the default planner setting and
     /// each swept one (n₀, δ₀). Writes <model>/bench/<name>/ with report.md (the paper's tables:
@@ -214,11 +218,6 @@ fn range(text: &str) -> Result<[f64; 2], String> {
             .map_err(|_| format!("'{s}' is not a number (expected A,B)"))
     };
     Ok([number(a)?, number(b)?])
-}
-
-fn pending(name: &str, issue: u32) -> anyhow::Result<ExitCode> {
-    eprintln!("dbtrain {name}: not implemented yet (tracked in issue #{issue}); nothing was done");
-    Ok(ExitCode::from(2))
 }
 
 fn run(cli: Cli) -> anyhow::Result<ExitCode> {
@@ -326,7 +325,10 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
             dbtrain::commands::train(&config, out.as_deref())?;
             Ok(ExitCode::SUCCESS)
         }
-        Command::Tune(_) => pending("tune", 7),
+        Command::Tune { config, out } => {
+            dbtrain::commands::tune(&config, out.as_deref())?;
+            Ok(ExitCode::SUCCESS)
+        }
         Command::Bench { config, out } => {
             dbtrain::commands::bench(&config, out.as_deref())?;
             Ok(ExitCode::SUCCESS)

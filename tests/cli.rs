@@ -30,17 +30,6 @@ fn help_lists_every_command() {
 }
 
 #[test]
-fn commands_not_built_yet_say_so_and_fail() {
-    let output = dbtrain(&["tune", "--problem", "x.yaml"]);
-    assert_eq!(output.status.code(), Some(2));
-    assert!(
-        stderr(&output).contains("not implemented yet"),
-        "{}",
-        stderr(&output)
-    );
-}
-
-#[test]
 fn check_accepts_every_reference_solution() {
     for (robot, instance) in CANONICAL {
         let (p, s) = (

@@ -184,20 +184,26 @@ fn paper_conditions() -> Vec<Condition> {
 impl TrainConfig {
     /// Reads and validates a config; errors name the file and the field.
     pub fn load(path: &Path) -> Result<TrainConfig, InputError> {
-        let file = path.display().to_string();
-        let mut config: TrainConfig = parse_toml(&read_text(path)?, &file)?;
+        TrainConfig::from_toml(&read_text(path)?, &path.display().to_string())
+    }
+
+    /// Parses and validates config TOML from the file `file` (named in errors; its stem is the
+    /// default name).
+    pub fn from_toml(text: &str, file: &str) -> Result<TrainConfig, InputError> {
+        let mut config: TrainConfig = parse_toml(text, file)?;
         if config.name.is_empty() {
-            config.name = path
+            config.name = Path::new(file)
                 .file_stem()
                 .and_then(|s| s.to_str())
                 .unwrap_or("run")
                 .to_string();
         }
-        config.validate(&file)?;
+        config.validate(file)?;
         Ok(config)
     }
 
-    fn validate(&self, file: &str) -> Result<(), InputError> {
+    /// Checks every field's range; errors name `file` and the field.
+    pub fn validate(&self, file: &str) -> Result<(), InputError> {
         let bad = |field: &str, message: String| Err(InputError::field(file, field, message));
         check_robot(file, &self.robot)?;
         check_name(file, &self.name)?;

@@ -1,0 +1,366 @@
+//! Hyperparameter search by successive halving (DESIGN.md "Tuning", paper §VI): trial configs
+//! drawn from a space, each trained for a small budget and scored by the planner on the
+//! validation set; the best 1/η go on to η times the epochs, until the last rung.
+//!
+//! Layout of `<out>/`: `config.toml` (the resolved tune config), `trials/trial_NN/` (one training
+//! run per trial, resumable on its own), `baseline.json` (the baseline's validation trials, run
+//! once and shared by every trial so that all scores are against the same baseline),
+//! `state.json` (every finished trial × rung, written atomically: what a rerun skips), and at the
+//! end `results.parquet`, `report.md` and `best.toml` (the winner's training config).
+
+mod config;
+
+use std::path::{Path, PathBuf};
+
+use anyhow::Context;
+use polars::prelude::{Column, DataFrame};
+use serde::{Deserialize, Serialize};
+
+pub use config::{Space, TuneConfig};
+
+use crate::bench::Machine;
+use crate::diffusion::{TrainConfig, train};
+use crate::error::{read_text, write_atomic};
+use crate::parquet_io::{list_column, write_parquet};
+use crate::progress;
+
+/// The score of one trial at the end of one rung.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct RungResult {
+    /// Rung index (0 = the smallest budget).
+    pub rung: usize,
+    /// Trial index.
+    pub trial: usize,
+    /// Epochs the trial had been trained for.
+    pub epochs: usize,
+    /// Its best planner score so far (the checkpoint it would deploy).
+    pub score: f64,
+    /// Wall time of this rung's training and scoring (s).
+    pub wall_s: f64,
+}
+
+/// Progress of a tune.
+#[derive(Debug, Clone, Default, Serialize, Deserialize)]
+struct State {
+    fingerprint: u64,
+    /// The baseline's score against itself on the shared validation trials.
+    baseline_score: Option<f64>,
+    results: Vec<RungResult>,
+}
+
+/// What a tune produced.
+#[derive(Debug, Clone, PartialEq)]
+pub struct TuneRun {
+    /// The output folder.
+    pub out: PathBuf,
+    /// Every trial's score at every rung it reached.
+    pub results: Vec<RungResult>,
+    /// The winning trial.
+    pub best: usize,
+    /// Its run folder (trained for `max_epochs`; usable by `plan --model` and `bench`).
+    pub best_run: PathBuf,
+    /// Trial × rung trainings done now (the others were done before).
+    pub trained: usize,
+    /// Wall time of this run (s).
+    pub wall_s: f64,
+}
+
+fn trial_dir(out: &Path, trial: usize) -> PathBuf {
+    out.join("trials").join(format!("trial_{trial:02}"))
+}
+
+/// The trials of `rung` ranked best first (ties: lower index first).
+fn ranked(results: &[RungResult], rung: usize) -> Vec<usize> {
+    let mut scored: Vec<&RungResult> = results.iter().filter(|r| r.rung == rung).collect();
+    scored.sort_by(|a, b| b.score.total_cmp(&a.score).then(a.trial.cmp(&b.trial)));
+    scored.iter().map(|r| r.trial).collect()
+}
+
+/// Runs (or resumes) the tune of `config` in `out`.
+pub fn run(config: &TuneConfig, out: &Path, progress: bool) -> anyhow::Result<TuneRun> {
+    let clock = std::time::Instant::now();
+    std::fs::create_dir_all(out.join("trials"))
+        .with_context(|| format!("cannot create the output folder {}", out.display()))?;
+    let state_path = out.join("state.json");
+    let mut state = if state_path.exists() {
+        let state: State = serde_json::from_str(&read_text(&state_path)?)
+            .with_context(|| format!("{}: unreadable progress file", state_path.display()))?;
+        if state.fingerprint != config.fingerprint() {
+            anyhow::bail!(
+                "{} holds a tune with a different config; use another name or --out, or remove it",
+                out.display()
+            );
+        }
+        state
+    } else {
+        State {
+            fingerprint: config.fingerprint(),
+            ..Default::default()
+        }
+    };
+    write_atomic(&out.join("config.toml"), config.to_toml().as_bytes())?;
+    let rungs = config.rungs();
+    let mut sizes = vec![config.trials];
+    for _ in 1..rungs.len() {
+        let last = sizes[sizes.len() - 1];
+        sizes.push(last.div_ceil(config.eta).max(1));
+    }
+    let bar = progress::bar(
+        sizes.iter().sum::<usize>() as u64,
+        progress,
+        "{prefix} [{bar:30}] {pos}/{len} trial×rung trainings {msg} (ETA {eta})",
+    );
+    bar.set_prefix(format!("tune {}", config.name));
+    let shared_baseline = out.join("baseline.json");
+    let mut survivors: Vec<usize> = (0..config.trials).collect();
+    let mut trained = 0;
+    for (rung, &epochs) in rungs.iter().enumerate() {
+        for &trial in &survivors {
+            if state
+                .results
+                .iter()
+                .any(|r| r.rung == rung && r.trial == trial)
+            {
+                bar.inc(1);
+                continue;
+            }
+            let dir = trial_dir(out, trial);
+            std::fs::create_dir_all(&dir)
+                .with_context(|| format!("cannot create {}", dir.display()))?;
+            if shared_baseline.exists() && !dir.join("baseline.json").exists() {
+                std::fs::copy(&shared_baseline, dir.join("baseline.json"))
+                    .with_context(|| format!("cannot copy the baseline into {}", dir.display()))?;
+            }
+            let started = std::time::Instant::now();
+            let summary = train(&config.trial(trial, epochs), &dir, false)
+                .with_context(|| format!("trial {trial}, rung {rung} ({epochs} epochs)"))?;
+            if !shared_baseline.exists() {
+                let bytes = std::fs::read(dir.join("baseline.json"))
+                    .context("the first trial's baseline")?;
+                write_atomic(&shared_baseline, &bytes)?;
+            }
+            state.baseline_score = Some(summary.baseline_score);
+            state.results.push(RungResult {
+                rung,
+                trial,
+                epochs,
+                score: summary.best.map_or(f64::NEG_INFINITY, |(score, _)| score),
+                wall_s: started.elapsed().as_secs_f64(),
+            });
+            write_atomic(&state_path, serde_json::to_string(&state)?.as_bytes())?;
+            trained += 1;
+            bar.set_message(format!(
+                "rung {rung} ({epochs} epochs), last score {:.2}",
+                summary.best.map_or(f64::NAN, |(s, _)| s)
+            ));
+            bar.inc(1);
+        }
+        if rung + 1 < rungs.len() {
+            survivors = ranked(&state.results, rung);
+            survivors.truncate(sizes[rung + 1]);
+            survivors.sort_unstable();
+        }
+    }
+    bar.finish_and_clear();
+    let last = rungs.len() - 1;
+    let best = *ranked(&state.results, last)
+        .first()
+        .context("no trial reached the last rung")?;
+    let mut winner = config.trial(best, config.max_epochs);
+    winner.name = format!("{}_best", config.name);
+    write_atomic(&out.join("best.toml"), toml::to_string(&winner)?.as_bytes())?;
+    write_results(config, &state.results, &out.join("results.parquet"))?;
+    write_atomic(
+        &out.join("report.md"),
+        report(
+            config,
+            &state.results,
+            best,
+            state.baseline_score,
+            &Machine::this(1),
+        )
+        .as_bytes(),
+    )?;
+    Ok(TuneRun {
+        out: out.to_path_buf(),
+        results: state.results,
+        best,
+        best_run: trial_dir(out, best),
+        trained,
+        wall_s: clock.elapsed().as_secs_f64(),
+    })
+}
+
+/// The searched values of a trial, for tables.
+fn describe(c: &TrainConfig) -> [String; 8] {
+    let conditions: Vec<String> = c
+        .conditions
+        .iter()
+        .map(|k| {
+            serde_json::to_value(k)
+                .map_or_else(|_| "?".into(), |v| v.as_str().unwrap_or("?").to_string())
+        })
+        .collect();
+    [
+        c.model.hidden.to_string(),
+        c.model.depth.to_string(),
+        format!("{:e}", c.training.learning_rate),
+        c.model.steps.to_string(),
+        format!("{:?}", c.model.schedule).to_lowercase(),
+        conditions.join("+"),
+        format!("{:?}", c.fractions()),
+        c.training.rel_cost_weighting.to_string(),
+    ]
+}
+
+/// `report.md`: the schedule, where it ran, and every trial's values and scores per rung.
+fn report(
+    config: &TuneConfig,
+    results: &[RungResult],
+    best: usize,
+    baseline: Option<f64>,
+    machine: &Machine,
+) -> String {
+    let rungs = config.rungs();
+    let mut out = format!(
+        "# Tune `{}`: {} — successive halving over {} trials\n\n",
+        config.name, config.base.robot, config.trials
+    );
+    out.push_str(&format!(
+        "On {} ({} logical cores), dbtrain {}. Rungs of {:?} epochs, the best 1/{} of each rung go on. Score: the trainer's planner score on its validation set (10 × success rate − median duration ratio − median best-cost ratio against the baseline's trials, shared by every trial; the baseline scores {} against itself), the best over the trial's evaluations so far. Durations are wall time, so a rerun on another machine can rank close trials differently.\n\n",
+        machine.cpu,
+        machine.cores,
+        env!("CARGO_PKG_VERSION"),
+        rungs,
+        config.eta,
+        baseline.map_or("—".to_string(), |b| format!("{b:.2}"))
+    ));
+    out.push_str(&format!(
+        "Winner: trial {best} (`trials/trial_{best:02}/`, trained for {} epochs; its config is `best.toml`).\n\n",
+        config.max_epochs
+    ));
+    out.push_str("| trial | hidden | depth | learning rate | T | schedule | conditions | fractions | rel_cost weighting |");
+    for &e in &rungs {
+        out.push_str(&format!(" score @ {e} |"));
+    }
+    out.push_str("\n|---|---|---|---|---|---|---|---|---|");
+    out.push_str(&"---|".repeat(rungs.len()));
+    out.push('\n');
+    for trial in 0..config.trials {
+        let marker = if trial == best { " (best)" } else { "" };
+        out.push_str(&format!("| {trial}{marker} |"));
+        for value in describe(&config.trial(trial, 1)) {
+            out.push_str(&format!(" {value} |"));
+        }
+        for rung in 0..rungs.len() {
+            let cell = results
+                .iter()
+                .find(|r| r.rung == rung && r.trial == trial)
+                .map_or("—".to_string(), |r| format!("{:.2}", r.score));
+            out.push_str(&format!(" {cell} |"));
+        }
+        out.push('\n');
+    }
+    out
+}
+
+/// One row per trial × rung, with the trial's searched values.
+fn write_results(config: &TuneConfig, results: &[RungResult], path: &Path) -> anyhow::Result<()> {
+    let trials: Vec<TrainConfig> = results
+        .iter()
+        .map(|r| config.trial(r.trial, r.epochs))
+        .collect();
+    let text =
+        |i: usize| -> Vec<String> { trials.iter().map(|c| describe(c)[i].clone()).collect() };
+    let fractions: Vec<Vec<f64>> = trials.iter().map(TrainConfig::fractions).collect();
+    let frame = DataFrame::new(
+        results.len(),
+        vec![
+            Column::new(
+                "trial".into(),
+                results.iter().map(|r| r.trial as u32).collect::<Vec<_>>(),
+            ),
+            Column::new(
+                "rung".into(),
+                results.iter().map(|r| r.rung as u32).collect::<Vec<_>>(),
+            ),
+            Column::new(
+                "epochs".into(),
+                results.iter().map(|r| r.epochs as u32).collect::<Vec<_>>(),
+            ),
+            Column::new(
+                "score".into(),
+                results.iter().map(|r| r.score).collect::<Vec<_>>(),
+            ),
+            Column::new(
+                "hidden".into(),
+                trials
+                    .iter()
+                    .map(|c| c.model.hidden as u32)
+                    .collect::<Vec<_>>(),
+            ),
+            Column::new(
+                "depth".into(),
+                trials
+                    .iter()
+                    .map(|c| c.model.depth as u32)
+                    .collect::<Vec<_>>(),
+            ),
+            Column::new(
+                "learning_rate".into(),
+                trials
+                    .iter()
+                    .map(|c| c.training.learning_rate)
+                    .collect::<Vec<_>>(),
+            ),
+            Column::new(
+                "steps".into(),
+                trials
+                    .iter()
+                    .map(|c| c.model.steps as u32)
+                    .collect::<Vec<_>>(),
+            ),
+            Column::new("schedule".into(), text(4)),
+            Column::new("conditions".into(), text(5)),
+            list_column("fractions", &fractions, |f| f.as_slice()),
+            Column::new(
+                "rel_cost_weighting".into(),
+                trials
+                    .iter()
+                    .map(|c| c.training.rel_cost_weighting)
+                    .collect::<Vec<_>>(),
+            ),
+            Column::new(
+                "wall_s".into(),
+                results.iter().map(|r| r.wall_s).collect::<Vec<_>>(),
+            ),
+        ],
+    )?;
+    write_parquet(frame, path)?;
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn ranking_is_by_score_then_index() {
+        let r = |rung, trial, score| RungResult {
+            rung,
+            trial,
+            epochs: 1,
+            score,
+            wall_s: 0.0,
+        };
+        let results = [
+            r(0, 0, 7.0),
+            r(0, 1, 8.5),
+            r(0, 2, 8.5),
+            r(0, 3, 2.0),
+            r(1, 1, 9.0),
+        ];
+        assert_eq!(ranked(&results, 0), vec![1, 2, 0, 3]);
+        assert_eq!(ranked(&results, 1), vec![1]);
+    }
+}

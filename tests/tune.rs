@@ -1,0 +1,117 @@
+//! `dbtrain tune` end to end on the tiny data: successive halving over three trials, a shared
+//! baseline, the report, results and best config, resume, and clear config errors.
+
+mod common;
+
+use common::{dbtrain, repo, scratch};
+use dbtrain::dataset::{DatasetConfig, Shard};
+use dbtrain::diffusion::{TrainConfig, checkpoint_epochs};
+
+#[test]
+fn tune_halves_trains_the_winner_longest_and_resumes() {
+    let dir = scratch("tune");
+    let dataset_dir = dir.join("dataset");
+    let dataset = DatasetConfig::load(&repo("configs/dataset/tiny.toml")).unwrap();
+    dbtrain::dataset::run(&dataset, &dataset_dir, Shard::ALL, false).unwrap();
+    let base = std::fs::read_to_string(repo("configs/train/tiny.toml"))
+        .unwrap()
+        .replace(
+            "dataset = \"data/datasets/tiny\"",
+            &format!("dataset = {:?}", dataset_dir.to_str().unwrap()),
+        )
+        .replace("dataset_config = \"configs/dataset/tiny.toml\"\n", "");
+    std::fs::write(dir.join("base.toml"), base).unwrap();
+    let tune = std::fs::read_to_string(repo("configs/tune/tiny.toml"))
+        .unwrap()
+        .replace(
+            "configs/train/tiny.toml",
+            dir.join("base.toml").to_str().unwrap(),
+        );
+    let config = dir.join("tiny.toml");
+    std::fs::write(&config, tune).unwrap();
+    let out = dir.join("out");
+    let args = [
+        "tune",
+        "--config",
+        config.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+    ];
+
+    let first = dbtrain(&args);
+    let stderr = String::from_utf8_lossy(&first.stderr);
+    assert!(first.status.success(), "{stderr}");
+    assert!(
+        stderr.contains("4 trial×rung trainings now (4 results in all)"),
+        "{stderr}"
+    );
+    let stdout = String::from_utf8_lossy(&first.stdout);
+    assert!(
+        stdout.contains("(best) |") && stdout.contains("score @ 6"),
+        "{stdout}"
+    );
+
+    // The winner went on to the last rung; its config is best.toml.
+    let best = TrainConfig::load(&out.join("best.toml")).unwrap();
+    assert_eq!(best.training.epochs, 6);
+    let trained: Vec<usize> = (0..3)
+        .map(|t| {
+            checkpoint_epochs(&out.join(format!("trials/trial_{t:02}")))
+                .unwrap()
+                .0
+        })
+        .collect();
+    let mut sorted = trained.clone();
+    sorted.sort_unstable();
+    assert_eq!(
+        sorted,
+        vec![2, 2, 6],
+        "one trial of three goes on: {trained:?}"
+    );
+    // One baseline for all trials.
+    let shared = std::fs::read(out.join("baseline.json")).unwrap();
+    for t in 0..3 {
+        let own = std::fs::read(out.join(format!("trials/trial_{t:02}/baseline.json"))).unwrap();
+        assert!(
+            own == shared,
+            "trial {t} scored against the shared baseline"
+        );
+    }
+    assert!(out.join("results.parquet").exists() && out.join("report.md").exists());
+
+    // A rerun finds everything done.
+    let again = dbtrain(&args);
+    let stderr = String::from_utf8_lossy(&again.stderr);
+    assert!(again.status.success(), "{stderr}");
+    assert!(
+        stderr.contains("0 trial×rung trainings now (4 results in all)"),
+        "{stderr}"
+    );
+}
+
+#[test]
+fn bad_tune_configs_name_the_field() {
+    let dir = scratch("tune_bad");
+    let base = repo("configs/train/tiny.toml");
+    let base = base.to_str().unwrap();
+    let cases = vec![
+        ("base = 'nowhere.toml'\n".to_string(), "base"),
+        (format!("base = '{base}'\neta = 1\n"), "eta"),
+        (format!("base = '{base}'\ntrials = 0\n"), "trials"),
+        (
+            format!("base = '{base}'\n[space]\ndepth = [0]\nsteps = [0]\n"),
+            "space.steps",
+        ),
+        (format!("base = '{base}'\n[space]\nsize = [1]\n"), "size"),
+    ];
+    common::assert_configs_rejected("tune", &dir, &cases);
+}
+
+#[test]
+fn shipped_tune_configs_load() {
+    for entry in std::fs::read_dir(repo("configs/tune")).unwrap() {
+        let path = entry.unwrap().path();
+        let config = dbtrain::tune::TuneConfig::load(&path).unwrap_or_else(|e| panic!("{e}"));
+        assert!(config.rungs().len() >= 2, "{}", path.display());
+    }
+}
