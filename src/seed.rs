@@ -38,3 +38,18 @@ pub fn stable_hash_bytes(bytes: &[u8]) -> u64 {
         (h ^ u64::from(b)).wrapping_mul(0x0000_0100_0000_01b3)
     })
 }
+
+/// A resolved config that is stored as TOML and fingerprinted, so that resumable work (dataset
+/// parts, bench parts, tune progress) can tell whether it was made with the same config.
+pub trait Fingerprint: serde::Serialize + std::fmt::Debug {
+    /// The config as TOML (its Debug form if it cannot be written as TOML, so that two
+    /// different configs never share a fingerprint).
+    fn to_toml(&self) -> String {
+        toml::to_string(self).unwrap_or_else(|_| format!("{self:?}"))
+    }
+
+    /// A stable fingerprint of `to_toml`.
+    fn fingerprint(&self) -> u64 {
+        stable_hash(&self.to_toml())
+    }
+}

@@ -229,21 +229,15 @@ impl BenchConfig {
         );
         settings
     }
-
-    /// The resolved config as TOML (without `jobs`, which only changes timing).
-    pub fn to_toml(&self) -> String {
-        toml::to_string(self).unwrap_or_default()
-    }
-
-    /// A stable fingerprint of `to_toml`, stored in every part file.
-    pub fn fingerprint(&self) -> u64 {
-        crate::seed::stable_hash(&self.to_toml())
-    }
 }
+
+/// Stored (hashed) in every part file; `jobs` is left out, as it only changes timing.
+impl crate::seed::Fingerprint for BenchConfig {}
 
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::seed::Fingerprint;
 
     fn parse(text: &str) -> Result<BenchConfig, InputError> {
         BenchConfig::from_toml(text, "b.toml", "b")

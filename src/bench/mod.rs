@@ -31,7 +31,7 @@ use crate::planner::{LibrarySource, PlannerParams, PrimitiveSource, plan};
 use crate::primitive::{PrimitiveLibrary, RolloutConfig, rollout_library};
 use crate::problem::{Problem, generate_instance};
 use crate::progress;
-use crate::seed::derive_seed;
+use crate::seed::{Fingerprint, derive_seed};
 
 /// Purposes of derived seeds, so that no two random choices share a stream.
 const LIBRARY_SEED: u64 = 1;

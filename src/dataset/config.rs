@@ -132,14 +132,8 @@ impl DatasetConfig {
         Path::new("data").join("datasets").join(&self.name)
     }
 
-    /// The resolved config as TOML: stored in the manifest, and (hashed) in every part file so
-    /// that a rerun never mixes parts of different configs.
-    pub fn to_toml(&self) -> String {
-        toml::to_string(self).unwrap_or_default()
-    }
-
-    /// A stable 64-bit fingerprint of `to_toml`.
-    pub fn fingerprint(&self) -> u64 {
-        crate::seed::stable_hash(&self.to_toml())
-    }
 }
+
+/// Stored in the manifest, and (hashed) in every part file so that a rerun never mixes parts of
+/// different configs.
+impl crate::seed::Fingerprint for DatasetConfig {}

@@ -31,7 +31,7 @@ use crate::primitive::{PrimitiveLibrary, RolloutConfig, rollout_library};
 use crate::problem::{AnytimeSolution, generate_instance};
 use crate::progress;
 use crate::robot::Robot;
-use crate::seed::{derive_seed, rng_for};
+use crate::seed::{Fingerprint, derive_seed, rng_for};
 
 /// Purposes of derived seeds, so that no two random choices share a stream.
 const LIBRARY_SEED: u64 = 1;

@@ -230,17 +230,10 @@ impl TuneConfig {
         }
         c
     }
-
-    /// The resolved config as TOML.
-    pub fn to_toml(&self) -> String {
-        toml::to_string(self).unwrap_or_default()
-    }
-
-    /// A stable fingerprint of `to_toml`, stored in the tune's progress file.
-    pub fn fingerprint(&self) -> u64 {
-        crate::seed::stable_hash(&self.to_toml())
-    }
 }
+
+/// Stored (hashed) in the tune's progress file.
+impl crate::seed::Fingerprint for TuneConfig {}
 
 #[cfg(test)]
 mod tests {

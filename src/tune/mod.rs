@@ -23,6 +23,7 @@ use crate::diffusion::{TrainConfig, train};
 use crate::error::{read_text, write_atomic};
 use crate::parquet_io::{list_column, write_parquet};
 use crate::progress;
+use crate::seed::Fingerprint;
 
 /// The score of one trial at the end of one rung.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
