@@ -157,10 +157,7 @@ pub fn load_library(path: &Path, robot: &dyn Robot) -> Result<PrimitiveLibrary, 
         }
         let mut p = Primitive::new(nx, nu, states, actions);
         if p.start()[0] != 0.0 || p.start()[1] != 0.0 {
-            let origin = [p.start()[0], p.start()[1]];
-            for s in p.states.chunks_mut(nx) {
-                robot.translate(s, [-origin[0], -origin[1]]);
-            }
+            p = p.canonical(robot);
         }
         let error = p.dynamics_error(robot);
         if error > 1e-6 {

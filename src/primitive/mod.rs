@@ -79,6 +79,15 @@ impl Primitive {
         self.len() as f64 * dt
     }
 
+    /// The same motion translated so that it starts at the origin (canonical).
+    pub fn canonical(mut self, robot: &dyn Robot) -> Primitive {
+        let origin = [self.states[0], self.states[1]];
+        for s in self.states.chunks_mut(self.nx) {
+            robot.translate(s, [-origin[0], -origin[1]]);
+        }
+        self
+    }
+
     /// The same primitive with its states recomputed by rolling its actions out from its start, so
     /// that it satisfies `step` exactly (for pieces cut from optimized trajectories).
     pub fn rolled_out(mut self, robot: &dyn Robot) -> Primitive {
@@ -134,13 +143,9 @@ pub fn cut_into_pieces(
     let mut k = 0;
     while steps - k >= min_len {
         let len = rng.random_range(min_len..=max_len).min(steps - k);
-        let mut piece_states = states[k * nx..(k + len + 1) * nx].to_vec();
-        let origin = [piece_states[0], piece_states[1]];
-        for s in piece_states.chunks_mut(nx) {
-            robot.translate(s, [-origin[0], -origin[1]]);
-        }
+        let piece_states = states[k * nx..(k + len + 1) * nx].to_vec();
         let piece_actions = actions[k * nu..(k + len) * nu].to_vec();
-        pieces.push(Primitive::new(nx, nu, piece_states, piece_actions));
+        pieces.push(Primitive::new(nx, nu, piece_states, piece_actions).canonical(robot));
         k += len;
     }
     pieces
