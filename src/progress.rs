@@ -77,11 +77,15 @@ fn log_line(bar: &ProgressBar) -> String {
     if !message.is_empty() {
         line.push_str(&format!(" {message}"));
     }
-    line.push_str(&format!(
-        ", elapsed {}, ETA {}",
-        minutes(bar.elapsed()),
-        minutes(bar.eta())
-    ));
+    // The ETA from the average rate so far: steps can be minutes apart (training blocks), where
+    // a recent-rate estimate is meaningless.
+    let elapsed = bar.elapsed();
+    let eta = if pos > 0 && len >= pos {
+        minutes(elapsed.mul_f64((len - pos) as f64 / pos as f64))
+    } else {
+        "?".to_string()
+    };
+    line.push_str(&format!(", elapsed {}, ETA {eta}", minutes(elapsed)));
     line
 }
 
@@ -117,6 +121,9 @@ mod tests {
             line.starts_with("dataset u1 50/200 (25%) solved 48/50, elapsed "),
             "{line}"
         );
-        assert!(line.contains("ETA "), "{line}");
+        // A quarter done at once: three times the (near zero) elapsed time to go.
+        assert!(line.ends_with("ETA 0s"), "{line}");
+        let fresh = super::bar(10, false, "{pos}");
+        assert!(log_line(&fresh).ends_with("ETA ?"), "no rate yet");
     }
 }
