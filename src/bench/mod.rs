@@ -21,7 +21,7 @@ use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
 pub use config::{BenchConfig, Setting, Sweep};
-pub use report::{Machine, Summary, regrets, summarize};
+pub use report::{Machine, Summary, random_instances, regrets, summarize};
 
 use crate::check::{CheckOptions, check_trajectory};
 use crate::diffusion::ModelSet;

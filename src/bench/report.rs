@@ -236,8 +236,40 @@ pub fn markdown(
             config.trials
         ));
         out.push_str(&table(&canonical, "instance"));
+        out.push('\n');
+    }
+    let per_instance = random_instances(trials);
+    if !per_instance.is_empty() {
+        out.push_str(&format!(
+            "## Random instances one by one ({} trials per arm, default setting)\n\n",
+            config.trials
+        ));
+        out.push_str(&table(&per_instance.iter().collect::<Vec<_>>(), "instance"));
     }
     out
+}
+
+/// One row per random instance with the default setting: where the arms differ.
+pub fn random_instances(trials: &[Trial]) -> Vec<Summary> {
+    let default: Vec<&Trial> = trials
+        .iter()
+        .filter(|t| t.table == "random" && t.setting == "default")
+        .collect();
+    let mut names: Vec<&str> = default.iter().map(|t| t.instance.as_str()).collect();
+    names.dedup();
+    names.sort_unstable();
+    names.dedup();
+    names
+        .iter()
+        .map(|&name| {
+            let group: Vec<&Trial> = default
+                .iter()
+                .copied()
+                .filter(|t| t.instance == name)
+                .collect();
+            summary("random", name, &group)
+        })
+        .collect()
 }
 
 /// `regret.svg`: box plots (quartile box, median line, whiskers at min and max) of the model's
@@ -439,6 +471,11 @@ mod tests {
         }
         let labels: Vec<String> = summarize(&trials).into_iter().map(|s| s.label).collect();
         assert_eq!(labels, ["default", "bugtrap_0", "kink_0"]);
+        let rows: Vec<String> = random_instances(&trials)
+            .into_iter()
+            .map(|s| s.label)
+            .collect();
+        assert_eq!(rows, ["r"], "canonical instances are not random ones");
     }
 
     #[test]

@@ -131,7 +131,6 @@ impl DatasetConfig {
     pub fn default_out(&self) -> PathBuf {
         Path::new("data").join("datasets").join(&self.name)
     }
-
 }
 
 /// Stored in the manifest, and (hashed) in every part file so that a rerun never mixes parts of
