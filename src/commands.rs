@@ -360,9 +360,11 @@ pub fn dataset(
     action: Option<DatasetAction>,
     config: &Path,
     out: Option<&Path>,
+    seed: Option<u64>,
     shard: Option<crate::dataset::Shard>,
 ) -> anyhow::Result<()> {
-    let config = crate::dataset::DatasetConfig::load(config)?;
+    let mut config = crate::dataset::DatasetConfig::load(config)?;
+    config.seed = seed.unwrap_or(config.seed);
     let out = out.map_or_else(|| config.default_out(), Path::to_path_buf);
     if action == Some(DatasetAction::Merge) {
         crate::dataset::merge(&config, &out)?;
@@ -393,8 +395,9 @@ pub fn dataset(
 
 /// `dbtrain train`: trains (or resumes) the models of a training config in `out` (default
 /// `runs/<name>/`).
-pub fn train(config: &Path, out: Option<&Path>) -> anyhow::Result<()> {
-    let config = crate::diffusion::TrainConfig::load(config)?;
+pub fn train(config: &Path, out: Option<&Path>, seed: Option<u64>) -> anyhow::Result<()> {
+    let mut config = crate::diffusion::TrainConfig::load(config)?;
+    config.seed = seed.unwrap_or(config.seed);
     let run = out.map_or_else(|| config.run_dir(), Path::to_path_buf);
     let summary = crate::diffusion::train(&config, &run, true)?;
     let best = summary
@@ -415,8 +418,9 @@ pub fn train(config: &Path, out: Option<&Path>) -> anyhow::Result<()> {
 
 /// `dbtrain bench`: runs (or resumes) the bench of a config in `out` (default
 /// `<model>/bench/<name>/`) and prints its tables.
-pub fn bench(config: &Path, out: Option<&Path>) -> anyhow::Result<()> {
-    let config = crate::bench::BenchConfig::load(config)?;
+pub fn bench(config: &Path, out: Option<&Path>, seed: Option<u64>) -> anyhow::Result<()> {
+    let mut config = crate::bench::BenchConfig::load(config)?;
+    config.seed = seed.unwrap_or(config.seed);
     let out = out.map_or_else(|| config.default_out(), Path::to_path_buf);
     let run = crate::bench::run(&config, &out, true)?;
     let report = std::fs::read_to_string(run.out.join("report.md")).unwrap_or_default();
@@ -434,8 +438,9 @@ pub fn bench(config: &Path, out: Option<&Path>) -> anyhow::Result<()> {
 
 /// `dbtrain tune`: runs (or resumes) the successive-halving search of a tune config in `out`
 /// (default `runs/<name>/tune/`) and prints its report.
-pub fn tune(config: &Path, out: Option<&Path>) -> anyhow::Result<()> {
-    let config = crate::tune::TuneConfig::load(config)?;
+pub fn tune(config: &Path, out: Option<&Path>, seed: Option<u64>) -> anyhow::Result<()> {
+    let mut config = crate::tune::TuneConfig::load(config)?;
+    config.seed = seed.unwrap_or(config.seed);
     let out = out.map_or_else(
         || Path::new("runs").join(&config.name).join("tune"),
         Path::to_path_buf,

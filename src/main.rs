@@ -147,6 +147,9 @@ enum Command {
         /// Output folder; default data/datasets/<name>/.
         #[arg(long)]
         out: Option<PathBuf>,
+        /// Replaces the config's `seed`, from which every random choice of the job flows.
+        #[arg(long)]
+        seed: Option<u64>,
         /// Process only the instances with index % N == i (i/N, e.g. a Slurm array task id and
         /// count); every shard writes its own part files into the same folder.
         #[arg(long, value_parser = dbtrain::dataset::Shard::parse)]
@@ -163,6 +166,9 @@ enum Command {
         /// Run folder; default runs/<name>/.
         #[arg(long)]
         out: Option<PathBuf>,
+        /// Replaces the config's `seed`, from which every random choice of the job flows.
+        #[arg(long)]
+        seed: Option<u64>,
     },
     /// Search training hyperparameters by successive halving (paper §VI): trial configs drawn
     /// from a space around a base training config, each trained for a few epochs and scored by
@@ -176,6 +182,9 @@ enum Command {
         /// Output folder; default runs/<name>/tune/.
         #[arg(long)]
         out: Option<PathBuf>,
+        /// Replaces the config's `seed`, from which every random choice of the job flows.
+        #[arg(long)]
+        seed: Option<u64>,
     },
     /// Benchmark a trained run against the baseline (paper §VI): random instances and canonical
     /// problems × trials, both arms with the same planner seeds, the default planner setting and
@@ -189,6 +198,9 @@ enum Command {
         /// Output folder; default <model>/bench/<name>/.
         #[arg(long)]
         out: Option<PathBuf>,
+        /// Replaces the config's `seed`, from which every random choice of the job flows.
+        #[arg(long)]
+        seed: Option<u64>,
     },
     /// Draw a problem and, optionally, a solution as SVG or PNG (by the extension of --out).
     Render {
@@ -316,21 +328,22 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
             action,
             config,
             out,
+            seed,
             shard,
         } => {
-            dbtrain::commands::dataset(action, &config, out.as_deref(), shard)?;
+            dbtrain::commands::dataset(action, &config, out.as_deref(), seed, shard)?;
             Ok(ExitCode::SUCCESS)
         }
-        Command::Train { config, out } => {
-            dbtrain::commands::train(&config, out.as_deref())?;
+        Command::Train { config, out, seed } => {
+            dbtrain::commands::train(&config, out.as_deref(), seed)?;
             Ok(ExitCode::SUCCESS)
         }
-        Command::Tune { config, out } => {
-            dbtrain::commands::tune(&config, out.as_deref())?;
+        Command::Tune { config, out, seed } => {
+            dbtrain::commands::tune(&config, out.as_deref(), seed)?;
             Ok(ExitCode::SUCCESS)
         }
-        Command::Bench { config, out } => {
-            dbtrain::commands::bench(&config, out.as_deref())?;
+        Command::Bench { config, out, seed } => {
+            dbtrain::commands::bench(&config, out.as_deref(), seed)?;
             Ok(ExitCode::SUCCESS)
         }
     }

@@ -43,6 +43,31 @@ pub fn read_part<T: DeserializeOwned + Stamped>(
     Ok(Some(part))
 }
 
+/// Checks, before a run writes anything into its folder, that the parts already in `dir` were
+/// made with the config of `fingerprint`, so that a rerun with another config leaves the folder
+/// as it was. One part stands for all: a run writes parts only after this check passed, all with
+/// its own fingerprint.
+pub fn check_folder<T: DeserializeOwned + Stamped>(
+    dir: &Path,
+    fingerprint: u64,
+    kind: &str,
+) -> Result<(), InputError> {
+    let entries = match std::fs::read_dir(dir) {
+        Ok(entries) => entries,
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(()),
+        Err(e) => return Err(InputError::io(dir, e)),
+    };
+    let first = entries
+        .filter_map(Result::ok)
+        .map(|entry| entry.path())
+        .filter(|path| path.extension().is_some_and(|e| e == "msgpack"))
+        .min();
+    match first {
+        Some(path) => read_part::<T>(&path, fingerprint, kind).map(|_| ()),
+        None => Ok(()),
+    }
+}
+
 /// Writes `part` to `path` atomically.
 pub fn write_part<T: Serialize>(path: &Path, part: &T) -> Result<(), InputError> {
     let bytes = rmp_serde::to_vec_named(part).map_err(|e| InputError::Syntax {

@@ -163,7 +163,8 @@ pub struct IterationReport {
 /// What the loop returns.
 #[derive(Debug, Clone, PartialEq)]
 pub struct PlanOutcome {
-    /// Every reported solution, in the order found (costs strictly decreasing); all pass `check`.
+    /// Every reported solution, in the order found (costs strictly decreasing); all pass `check`
+    /// and were found within the time limit.
     pub solutions: Vec<AnytimeSolution>,
     /// One entry per iteration.
     pub iterations: Vec<IterationReport>,
@@ -240,11 +241,14 @@ pub fn plan(
                 &result.actions,
                 &CheckOptions::default(),
             );
-            if check.feasible && check.cost < c_max {
+            // A solution finished after the limit is a failure (paper §VI): the optimizer checks
+            // its deadline only between SQP iterations, so it can end a little late.
+            let found_s = clock.elapsed().as_secs_f64();
+            if check.feasible && check.cost < c_max && found_s <= params.time_limit_s {
                 c_max = check.cost;
                 report.cost = Some(check.cost);
                 outcome.solutions.push(AnytimeSolution {
-                    time_s: clock.elapsed().as_secs_f64(),
+                    time_s: found_s,
                     cost: check.cost,
                     delta: Some(delta),
                     states: result.states.clone(),

@@ -1,6 +1,8 @@
 //! Order statistics for reports: medians and quartiles over the finite values of a sample, the
 //! way the benchmarks and the trainer's score summarize trials (failed trials carry no value).
 
+use std::collections::BTreeMap;
+
 /// The `q`-quantile (0 ≤ q ≤ 1) of the finite values of `values`, linearly interpolated
 /// between order statistics; None when there are none.
 pub fn quantile(values: &[f64], q: f64) -> Option<f64> {
@@ -18,6 +20,19 @@ pub fn quantile(values: &[f64], q: f64) -> Option<f64> {
 /// The median of the finite values of `values`; None when there are none.
 pub fn median(values: &[f64]) -> Option<f64> {
     quantile(values, 0.5)
+}
+
+/// The median of the finite values under each key of `pairs` (a key with none is absent): the
+/// baseline's median per instance, which regrets and scores compare a trial with.
+pub fn medians_by_key<K: Ord>(pairs: impl IntoIterator<Item = (K, f64)>) -> BTreeMap<K, f64> {
+    let mut groups: BTreeMap<K, Vec<f64>> = BTreeMap::new();
+    for (key, value) in pairs {
+        groups.entry(key).or_default().push(value);
+    }
+    groups
+        .into_iter()
+        .filter_map(|(key, values)| Some((key, median(&values)?)))
+        .collect()
 }
 
 /// Median and quartiles of a sample: how reports give a value with its spread.
@@ -54,6 +69,12 @@ impl Spread {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn medians_per_key_skip_keys_without_finite_values() {
+        let m = medians_by_key([(2, 4.0), (1, 1.0), (2, 8.0), (1, 3.0), (3, f64::NAN)]);
+        assert_eq!(m.into_iter().collect::<Vec<_>>(), vec![(1, 2.0), (2, 6.0)]);
+    }
 
     #[test]
     fn medians_of_odd_and_even_samples() {

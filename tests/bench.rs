@@ -1,5 +1,6 @@
 //! `dbtrain bench` end to end on tiny models: the paper's tables, one Parquet row per trial, a
-//! regret plot, resume after a lost part with identical results, and clear config errors.
+//! regret plot, resume after a lost part with identical results, a rerun with another seed
+//! refused without touching the folder, and clear config errors.
 
 mod common;
 
@@ -113,6 +114,19 @@ fn bench_writes_tables_results_and_plot_and_resumes() {
         "{stderr}"
     );
     assert_eq!(outcomes(&out), results);
+
+    // Another seed is another bench: refused before anything in the folder is touched.
+    let config_before = std::fs::read_to_string(out.join("config.toml")).unwrap();
+    let third = dbtrain(&[&args[..], &["--seed", "1"]].concat());
+    let stderr = String::from_utf8_lossy(&third.stderr);
+    assert!(
+        !third.status.success() && stderr.contains("fingerprint"),
+        "{stderr}"
+    );
+    assert_eq!(
+        std::fs::read_to_string(out.join("config.toml")).unwrap(),
+        config_before
+    );
 }
 
 #[test]

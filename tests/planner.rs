@@ -34,7 +34,7 @@ fn every_canonical_problem_is_solved_with_three_seeds_within_ten_seconds() {
                 .solutions
                 .first()
                 .unwrap_or_else(|| panic!("{robot}/{instance} seed {seed}: no solution"));
-            assert!(first.time_s <= 10.0 + 1.0);
+            assert!(first.time_s <= 10.0);
             let report = check_trajectory(
                 &problem,
                 &problem.world(),
@@ -81,6 +81,34 @@ fn the_anytime_list_improves_and_every_entry_is_feasible() {
         "stops near its limit ({} s)",
         outcome.time_s
     );
+}
+
+#[test]
+fn no_solution_is_reported_after_the_time_limit() {
+    // Limits around the time the first optimization ends: the optimizer checks its deadline only
+    // between SQP iterations, so runs that end just past the limit are the case that matters.
+    for (robot, instance, limits) in [
+        ("unicycle1_v0", "kink_0", [0.05, 0.2, 0.4]),
+        ("car1_v0", "bugtrap_0", [0.5, 0.8, 1.0]),
+    ] {
+        let problem = Problem::load(&problem_path(robot, instance)).unwrap();
+        for limit in limits {
+            for seed in 0..2 {
+                let params = PlannerParams {
+                    time_limit_s: limit,
+                    ..default_params(robot)
+                };
+                let outcome = run(&problem, robot, &params, seed);
+                for s in &outcome.solutions {
+                    assert!(
+                        s.time_s <= limit,
+                        "{robot}/{instance}, limit {limit} s, seed {seed}: a solution at {} s",
+                        s.time_s
+                    );
+                }
+            }
+        }
+    }
 }
 
 #[test]

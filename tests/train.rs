@@ -107,6 +107,18 @@ fn tiny_training_checkpoints_resumes_and_feeds_the_planner() {
     let mut first = source;
     use dbtrain::planner::PrimitiveSource;
     let primitives = first.primitives(0, 10_000);
+    // Every prefix (what iteration i takes) mixes the lengths by their shares of the cache.
+    let share = |ps: &[dbtrain::primitive::Primitive], length: usize| {
+        ps.iter().filter(|p| p.len() == length).count() as f64
+    };
+    for length in [5, 10, 15, 20] {
+        let expected = 100.0 * share(&primitives, length) / primitives.len() as f64;
+        let found = share(&primitives[..100], length);
+        assert!(
+            (found - expected).abs() <= 2.0,
+            "length {length}: {found} of the first 100, expected {expected:.1}"
+        );
+    }
     for p in &primitives {
         assert_eq!((p.start()[0], p.start()[1]), (0.0, 0.0));
         assert!(p.dynamics_error(robot.as_ref()) <= 1e-12);
@@ -213,6 +225,14 @@ fn bad_train_configs_name_the_field() {
         (
             text.replace("hidden = 64", "hidden = 64\nwidth = 3"),
             "width",
+        ),
+        (
+            text.replace("epochs = 20", "epochs = 20\nmax_rows = 0"),
+            "training.max_rows",
+        ),
+        (
+            text.replace("library_size = 300", "library_size = 0"),
+            "library_size must be at least 1",
         ),
     ];
     common::assert_configs_rejected("train", &dir, &cases);

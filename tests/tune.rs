@@ -1,5 +1,6 @@
 //! `dbtrain tune` end to end on the tiny data: successive halving over three trials, a shared
-//! baseline, the report, results and best config, resume, and clear config errors.
+//! baseline, the report, results and best config, resume, a diverging trial that fails alone,
+//! and clear config errors.
 
 mod common;
 
@@ -7,9 +8,9 @@ use common::{dbtrain, repo, scratch};
 use dbtrain::dataset::{DatasetConfig, Shard};
 use dbtrain::diffusion::{TrainConfig, checkpoint_epochs};
 
-#[test]
-fn tune_halves_trains_the_winner_longest_and_resumes() {
-    let dir = scratch("tune");
+/// A tune config in `dir` around the tiny training config on a freshly built tiny dataset, with
+/// the tiny tune config's text changed by `edit`.
+fn tiny_tune(dir: &std::path::Path, edit: impl Fn(String) -> String) -> std::path::PathBuf {
     let dataset_dir = dir.join("dataset");
     let dataset = DatasetConfig::load(&repo("configs/dataset/tiny.toml")).unwrap();
     dbtrain::dataset::run(&dataset, &dataset_dir, Shard::ALL, false).unwrap();
@@ -28,7 +29,14 @@ fn tune_halves_trains_the_winner_longest_and_resumes() {
             dir.join("base.toml").to_str().unwrap(),
         );
     let config = dir.join("tiny.toml");
-    std::fs::write(&config, tune).unwrap();
+    std::fs::write(&config, edit(tune)).unwrap();
+    config
+}
+
+#[test]
+fn tune_halves_trains_the_winner_longest_and_resumes() {
+    let dir = scratch("tune");
+    let config = tiny_tune(&dir, |text| text);
     let out = dir.join("out");
     let args = [
         "tune",
@@ -86,6 +94,39 @@ fn tune_halves_trains_the_winner_longest_and_resumes() {
     assert!(
         stderr.contains("0 trial×rung trainings now (4 results in all)"),
         "{stderr}"
+    );
+}
+
+#[test]
+fn a_diverging_trial_counts_as_failed_and_the_tune_goes_on() {
+    let dir = scratch("tune_diverge");
+    let config = tiny_tune(&dir, |text| {
+        text.replace("trials = 3", "trials = 2")
+            .replace("eta = 3", "eta = 2")
+            .replace("max_epochs = 6", "max_epochs = 4")
+            .replace("hidden = [32, 64]", "hidden = [32]")
+            .replace(
+                "learning_rate = [1e-3, 3e-3]",
+                "learning_rate = [1e-3, 1e30]",
+            )
+    });
+    let out = dir.join("out");
+    let output = dbtrain(&[
+        "tune",
+        "--config",
+        config.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    let stderr = String::from_utf8_lossy(&output.stderr);
+    assert!(output.status.success(), "{stderr}");
+    assert!(stderr.contains("diverged"), "{stderr}");
+    let report = std::fs::read_to_string(out.join("report.md")).unwrap();
+    assert!(report.contains("diverged"), "{report}");
+    let best = TrainConfig::load(&out.join("best.toml")).unwrap();
+    assert_eq!(
+        best.training.learning_rate, 1e-3,
+        "the diverged trial is last"
     );
 }
 

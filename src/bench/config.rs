@@ -86,6 +86,43 @@ impl Setting {
     }
 }
 
+/// Checks that every swept value gives valid planner settings (δ₀ ≥ `delta_min`, say) and
+/// that none is repeated (its trials would count twice in the setting's row).
+fn check_sweep(sweep: &Sweep, planner: &PlannerParams, file: &str) -> Result<(), InputError> {
+    let primitives = sweep.primitives.iter().enumerate();
+    let settings = (primitives
+        .map(|(i, &n)| (format!("sweep.primitives[{i}]"), Setting::Primitives(n))))
+    .chain(
+        sweep
+            .delta
+            .iter()
+            .enumerate()
+            .map(|(i, &d)| (format!("sweep.delta[{i}]"), Setting::Delta(d))),
+    );
+    let mut seen = Vec::new();
+    for (field, setting) in settings {
+        let invalid = |message: String| Err(InputError::field(file, &field, message));
+        match setting.apply(planner).validate(file) {
+            Err(InputError::Field {
+                field: planner_field,
+                message,
+                ..
+            }) => {
+                return invalid(format!(
+                    "makes the planner's {planner_field} invalid: it {message}"
+                ));
+            }
+            Err(other) => return Err(other),
+            Ok(()) => {}
+        }
+        if seen.contains(&setting) {
+            return invalid("repeats an earlier value".into());
+        }
+        seen.push(setting);
+    }
+    Ok(())
+}
+
 /// A validated bench config with the planner settings resolved (the robot's defaults, then the
 /// config's `[planner]` table).
 #[derive(Debug, Clone, Serialize)]
@@ -106,8 +143,8 @@ pub struct BenchConfig {
     pub canonical: Vec<PathBuf>,
     /// Rollout primitives in each trial's baseline library.
     pub library_size: usize,
-    /// Trials run at a time (0: one per core). Timing only: the results do not depend on it.
-    #[serde(skip)]
+    /// Trials run at a time (0: one per core). Part of the fingerprint: durations and successes
+    /// near the time limit are wall time, so trials run under another load are not mixed.
     pub jobs: usize,
     /// The planner's settings.
     pub planner: PlannerParams,
@@ -170,17 +207,24 @@ impl BenchConfig {
         if raw.model.as_os_str().is_empty() {
             return bad("model", "must name a training run folder".into());
         }
-        if raw.sweep.primitives.contains(&0) {
-            return bad("sweep.primitives", "every value must be at least 1".into());
-        }
-        if raw.sweep.delta.iter().any(|d| !(d.is_finite() && *d > 0.0)) {
-            return bad("sweep.delta", "every value must be positive".into());
-        }
         let name = raw.name.clone().unwrap_or_else(|| stem.to_string());
         check_name(file, &name)?;
         let planner = params_with_overrides(&raw.robot, &raw.planner, file)?;
         if planner.time_limit_s <= 0.0 {
             return bad("planner.time_limit_s", "must be positive".into());
+        }
+        check_sweep(&raw.sweep, &planner, file)?;
+        let mut stems = std::collections::BTreeSet::new();
+        for (i, path) in raw.canonical.iter().enumerate() {
+            if !stems.insert(path.file_stem()) {
+                return bad(
+                    &format!("canonical[{i}]"),
+                    format!(
+                        "{} has the file name of an earlier entry: tables name instances by it",
+                        path.display()
+                    ),
+                );
+            }
         }
         raw.instance.check(file, "instance.")?;
         Ok(BenchConfig {
@@ -231,7 +275,7 @@ impl BenchConfig {
     }
 }
 
-/// Stored (hashed) in every part file; `jobs` is left out, as it only changes timing.
+/// Stored (hashed, with the run's progress record) in every part file.
 impl crate::seed::Fingerprint for BenchConfig {}
 
 #[cfg(test)]
@@ -267,11 +311,13 @@ mod tests {
     }
 
     #[test]
-    fn jobs_do_not_change_the_fingerprint() {
+    fn settings_that_change_results_change_the_fingerprint() {
         let a = parse("robot = 'car1_v0'\nmodel = 'm'\njobs = 1\n").unwrap();
         let b = parse("robot = 'car1_v0'\nmodel = 'm'\njobs = 4\n").unwrap();
-        let c = parse("robot = 'car1_v0'\nmodel = 'm'\ntrials = 3\n").unwrap();
-        assert_eq!(a.fingerprint(), b.fingerprint());
+        let c = parse("robot = 'car1_v0'\nmodel = 'm'\njobs = 1\ntrials = 3\n").unwrap();
+        let a_again = parse("jobs = 1\nmodel = 'm'\nrobot = 'car1_v0'\n").unwrap();
+        assert_eq!(a.fingerprint(), a_again.fingerprint());
+        assert_ne!(a.fingerprint(), b.fingerprint());
         assert_ne!(a.fingerprint(), c.fingerprint());
     }
 
@@ -286,7 +332,19 @@ mod tests {
             ),
             (
                 "robot = 'car1_v0'\nmodel = 'm'\n[sweep]\ndelta = [0.0]\n",
-                "sweep.delta",
+                "sweep.delta[0]",
+            ),
+            (
+                "robot = 'car1_v0'\nmodel = 'm'\n[sweep]\ndelta = [0.3, 0.3]\n",
+                "sweep.delta[1]",
+            ),
+            (
+                "robot = 'car1_v0'\nmodel = 'm'\n[sweep]\nprimitives = [0]\n",
+                "sweep.primitives[0]",
+            ),
+            (
+                "robot = 'car1_v0'\nmodel = 'm'\ncanonical = ['a/x.yaml', 'b/x.yaml']\n",
+                "canonical[1]",
             ),
             (
                 "robot = 'car1_v0'\nmodel = 'm'\n[planner]\ntime_limit_s = 0.0\n",

@@ -31,7 +31,7 @@ use crate::planner::{LibrarySource, PlannerParams, PrimitiveSource, plan};
 use crate::primitive::{PrimitiveLibrary, RolloutConfig, rollout_library};
 use crate::problem::{Problem, generate_instance};
 use crate::progress;
-use crate::seed::{Fingerprint, derive_seed};
+use crate::seed::{Fingerprint, derive_seed, stable_hash_bytes};
 
 /// Purposes of derived seeds, so that no two random choices share a stream.
 const LIBRARY_SEED: u64 = 1;
@@ -152,9 +152,22 @@ fn part_path(out: &Path, unit: &Unit, instances: &[Instance]) -> PathBuf {
     ))
 }
 
-/// Reads a part, checking that it was made with this config; None when the file is absent.
-fn read_part(path: &Path, config: &BenchConfig) -> Result<Option<Part>, InputError> {
-    crate::parts::read_part(path, config.fingerprint(), "bench")
+/// The stamp of this bench's parts: the config, the run's progress record (which names the
+/// checkpoints benchmarked, so a run trained further is a new bench) and the canonical files'
+/// contents.
+fn inputs_fingerprint(config: &BenchConfig) -> Result<u64, InputError> {
+    let mut bytes = config.fingerprint().to_le_bytes().to_vec();
+    let state = config.model.join("state.json");
+    for path in std::iter::once(&state).chain(&config.canonical) {
+        let content = std::fs::read(path).map_err(|e| InputError::io(path, e))?;
+        bytes.extend(stable_hash_bytes(&content).to_le_bytes());
+    }
+    Ok(stable_hash_bytes(&bytes))
+}
+
+/// Reads a part, checking that it was made with these inputs; None when the file is absent.
+fn read_part(path: &Path, fingerprint: u64) -> Result<Option<Part>, InputError> {
+    crate::parts::read_part(path, fingerprint, "bench")
 }
 
 impl crate::parts::Stamped for Part {
@@ -203,14 +216,17 @@ fn load_instances(config: &BenchConfig, out: &Path) -> anyhow::Result<Vec<Instan
 /// `results.parquet`, `report.md` and `regret.svg` and returns every trial.
 pub fn run(config: &BenchConfig, out: &Path, progress: bool) -> anyhow::Result<BenchRun> {
     let clock = Instant::now();
+    let robot = config.robot_model();
+    // Fail early (before any planning or writing) when the run cannot be loaded or the folder
+    // holds another bench.
+    ModelSet::load(&config.model, robot.clone()).context("model")?;
+    let fingerprint = inputs_fingerprint(config)?;
+    crate::parts::check_folder::<Part>(&out.join("parts"), fingerprint, "bench")?;
     for dir in [out.join("parts"), out.join("instances")] {
         std::fs::create_dir_all(&dir)
             .with_context(|| format!("cannot create the output folder {}", dir.display()))?;
     }
     write_atomic(&out.join("config.toml"), config.to_toml().as_bytes())?;
-    let robot = config.robot_model();
-    // Fail early (before any planning) when the run cannot be loaded.
-    ModelSet::load(&config.model, robot.clone()).context("model")?;
     let instances = load_instances(config, out)?;
     let settings = config.settings();
     let units: Vec<Unit> = settings
@@ -231,7 +247,7 @@ pub fn run(config: &BenchConfig, out: &Path, progress: bool) -> anyhow::Result<B
         .collect();
     let mut pending = Vec::new();
     for unit in &units {
-        if read_part(&part_path(out, unit, &instances), config)?.is_none() {
+        if read_part(&part_path(out, unit, &instances), fingerprint)?.is_none() {
             pending.push(*unit);
         }
     }
@@ -289,7 +305,7 @@ pub fn run(config: &BenchConfig, out: &Path, progress: bool) -> anyhow::Result<B
                     solved[arm].fetch_add(usize::from(t.solved), Ordering::Relaxed);
                 }
                 let part = Part {
-                    fingerprint: config.fingerprint(),
+                    fingerprint,
                     trials,
                 };
                 crate::parts::write_part(&part_path(out, unit, &instances), &part)?;
@@ -308,7 +324,7 @@ pub fn run(config: &BenchConfig, out: &Path, progress: bool) -> anyhow::Result<B
     let mut trials = Vec::new();
     for unit in &units {
         let path = part_path(out, unit, &instances);
-        let part = read_part(&path, config)?
+        let part = read_part(&path, fingerprint)?
             .with_context(|| format!("{} vanished during the run", path.display()))?;
         trials.extend(part.trials);
     }

@@ -2,7 +2,7 @@
 //! paper's regret r_x = 100·(x − x̃_baseline)/x̃_baseline per instance (§VI).
 
 use super::{Arm, BenchConfig, Trial};
-use crate::stats::{Spread, median};
+use crate::stats::{Spread, medians_by_key};
 
 /// The machine a bench ran on, for the report.
 #[derive(Debug, Clone, PartialEq)]
@@ -72,16 +72,17 @@ const METRICS: [(&str, Metric); 3] = [
 /// same instance. Trials without a solution, or on an instance the baseline never solved, have
 /// none (paper §VI); they count in the success rates instead.
 pub fn regrets(trials: &[&Trial], metric: Metric) -> Vec<f64> {
+    let baseline = medians_by_key(
+        trials
+            .iter()
+            .filter(|b| b.arm == Arm::Baseline && b.solved)
+            .filter_map(|b| Some((b.instance.as_str(), metric(b)?))),
+    );
     trials
         .iter()
         .filter(|t| t.arm == Arm::Model && t.solved)
         .filter_map(|t| {
-            let baseline: Vec<f64> = trials
-                .iter()
-                .filter(|b| b.arm == Arm::Baseline && b.solved && b.instance == t.instance)
-                .filter_map(|b| metric(b))
-                .collect();
-            let m = median(&baseline)?;
+            let m = *baseline.get(t.instance.as_str())?;
             Some(100.0 * (metric(t)? - m) / m.max(1e-12))
         })
         .collect()
@@ -209,7 +210,7 @@ pub fn markdown(
         env!("CARGO_PKG_VERSION")
     ));
     out.push_str(&format!(
-        "Planner: time limit {} s, {budget}, n₀ = {}, δ₀ = {} (sweeps change one of them). Baseline: a fresh draw of {} rollout primitives per trial. Model: primitives sampled for each problem and trial before the loop (inference {} s per trial, not counted in d). Both arms use the same planner seed in each trial. A trial counts as solved only when `check` accepts its solution ({} reported solutions were rejected); failed trials count in p and have no d or cost. Regret r_x = 100·(x − x̃_B)/x̃_B against the baseline's median on the same instance (paper §VI). Cells: median [25 %, 75 %].\n\n",
+        "Planner: time limit {} s, {budget}, n₀ = {}, δ₀ = {} (sweeps change one of them). Baseline: {} rollout primitives, drawn afresh for each trial index (trial t uses the same draw on every instance and setting). Model: primitives sampled for each problem and trial before the loop (inference {} s per trial, not counted in d). Both arms use the same planner seed in each trial. A trial counts as solved only when `check` accepts its solution ({} reported solutions were rejected); failed trials count in p and have no d or cost. Regret r_x = 100·(x − x̃_B)/x̃_B against the baseline's median on the same instance (paper §VI); model trials on an instance the baseline never solved have none. Cells: median [25 %, 75 %].\n\n",
         p.time_limit_s,
         p.primitives,
         p.delta,

@@ -120,6 +120,7 @@ pub fn run(
     progress: bool,
 ) -> anyhow::Result<RunSummary> {
     let clock = Instant::now();
+    crate::parts::check_folder::<Part>(&out.join("parts"), config.fingerprint(), "dataset")?;
     for dir in [out.join("parts"), out.join("instances")] {
         std::fs::create_dir_all(&dir)
             .with_context(|| format!("cannot create the output folder {}", dir.display()))?;

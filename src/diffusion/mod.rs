@@ -31,7 +31,7 @@ pub use normalize::Normalizer;
 pub use schedule::{Schedule, ScheduleKind};
 pub use source::{DiffusionSource, ModelSet};
 pub use train::{
-    EvaluationConfig, Metric, ModelConfig, SamplingConfig, TrainConfig, TrainSummary,
+    Diverged, EvaluationConfig, Metric, ModelConfig, SamplingConfig, TrainConfig, TrainSummary,
     TrainingConfig, Trial, check_meta, checkpoint_dir, checkpoint_epochs, score, train,
 };
 

@@ -6,7 +6,8 @@ use std::sync::Arc;
 use std::time::Instant;
 
 use anyhow::Context;
-use rand::seq::SliceRandom;
+use rand::RngExt;
+use rand_chacha::ChaCha8Rng;
 
 use super::layout::{Condition, ProblemFeatures, condition_len, decode_sample, sample_len};
 use super::{Ddpm, TrainConfig};
@@ -28,6 +29,9 @@ pub struct ModelSet {
 
 /// Decoded samples that leave the state bounds are dropped: this many extra are drawn.
 const OVERSAMPLE: f64 = 1.25;
+
+/// Sampling rounds per model and problem before settling for fewer primitives than wanted.
+const SAMPLING_ROUNDS: usize = 3;
 
 impl ModelSet {
     /// The models of a trained run `runs/<name>/`: its best-scoring checkpoints, as its progress
@@ -86,48 +90,73 @@ impl ModelSet {
         }
     }
 
-    /// Samples `cache_factor`·n₀ primitives for `problem` (each model its fraction, asked for a
-    /// best-cost solution with windows spread over rel_loc ∈ [0, 1]) in an order where every
-    /// prefix has the configured mix, and measures how long that took.
+    /// Samples `cache_factor`·n₀ primitives for `problem`: each model its fraction, asked for a
+    /// best-cost solution with windows spread evenly over rel_loc ∈ [0, 1], in an order where every
+    /// prefix mixes the lengths by their fractions (to within one primitive per length). Samples that
+    /// leave the state bounds are redrawn (a few rounds at most, so a model that rarely decodes gives
+    /// fewer primitives rather than a hang). Measures how long all this took.
     pub fn source(&self, problem: &Problem, n0: usize, seed: u64) -> DiffusionSource {
         let clock = Instant::now();
         let features = ProblemFeatures::of(problem);
         let total = self.cache_factor.max(1) * n0.max(1);
-        let mut cache: Vec<Primitive> = Vec::with_capacity(total);
+        let mut keyed: Vec<(f64, Primitive)> = Vec::with_capacity(total);
+        let mut order_rng = rng_for(derive_seed(seed, &[u64::MAX]), 0);
         for (slot, (length, model, fraction)) in self.models.iter().enumerate() {
             let wanted = (fraction * total as f64).round() as usize;
-            if wanted == 0 {
-                continue;
+            let mut rng = rng_for(derive_seed(seed, &[slot as u64]), 0);
+            let decoded = self.sample_decoded(model, *length, &features, wanted, &mut rng);
+            // Evenly spaced picks keep the rel_loc spread when more decoded than wanted; a
+            // stratified key (k + u)/n per length makes every prefix of the sorted cache a mix.
+            let n = wanted.min(decoded.len());
+            for k in 0..n {
+                let key = (k as f64 + order_rng.random::<f64>()) / n as f64;
+                keyed.push((key, decoded[k * decoded.len() / n].clone()));
             }
-            let drawn = (wanted as f64 * OVERSAMPLE).ceil() as usize + 4;
+        }
+        keyed.sort_by(|a, b| a.0.total_cmp(&b.0));
+        DiffusionSource {
+            cache: keyed.into_iter().map(|(_, p)| p).collect(),
+            inference_s: clock.elapsed().as_secs_f64(),
+        }
+    }
+
+    /// At least `wanted` decoded primitives of one model where a few rounds of sampling give them,
+    /// in increasing rel_loc within each round.
+    fn sample_decoded(
+        &self,
+        model: &Ddpm,
+        length: usize,
+        features: &ProblemFeatures,
+        wanted: usize,
+        rng: &mut ChaCha8Rng,
+    ) -> Vec<Primitive> {
+        let mut decoded = Vec::new();
+        for _round in 0..SAMPLING_ROUNDS {
+            if decoded.len() >= wanted {
+                break;
+            }
+            let drawn = ((wanted - decoded.len()) as f64 * OVERSAMPLE).ceil() as usize + 4;
             let conditions: Vec<Vec<f32>> = (0..drawn)
                 .map(|j| {
                     let rel_loc = j as f64 / (drawn - 1).max(1) as f64;
                     features.values(rel_loc).vector(&self.conditions)
                 })
                 .collect();
-            let mut rng = rng_for(derive_seed(seed, &[slot as u64]), 0);
-            let samples = match model.sample(&conditions, &mut rng) {
-                Ok(samples) => samples,
+            match model.sample(&conditions, rng) {
+                Ok(samples) => decoded.extend(
+                    samples
+                        .iter()
+                        .filter_map(|s| decode_sample(self.robot.as_ref(), s, length)),
+                ),
                 Err(e) => {
                     // Not expected (the sizes were checked at load): say so rather than
                     // planning on silently fewer primitives.
                     eprintln!("warning: the length-{length} model could not sample: {e}");
-                    Vec::new()
+                    break;
                 }
-            };
-            cache.extend(
-                samples
-                    .iter()
-                    .filter_map(|s| decode_sample(self.robot.as_ref(), s, *length))
-                    .take(wanted),
-            );
+            }
         }
-        cache.shuffle(&mut rng_for(derive_seed(seed, &[u64::MAX]), 0));
-        DiffusionSource {
-            cache,
-            inference_s: clock.elapsed().as_secs_f64(),
-        }
+        decoded
     }
 }
 

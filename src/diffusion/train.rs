@@ -3,8 +3,9 @@
 //! an interrupted run resumes, and summarized in `metrics.parquet` and `training.svg`.
 //!
 //! Run folder `runs/<name>/`: `config.toml` (the config, which `ModelSet::load` reads back),
-//! `length_LL/last/` and `length_LL/best/` (checkpoints), `baseline.json` (the baseline's trials
-//! on the validation set), `state.json` (progress), `metrics.parquet`, `training.svg`.
+//! `length_LL/epoch_EEEEE/` (checkpoints: the last and the best-scoring epoch's), `baseline.json`
+//! (the baseline's trials on the validation set), `state.json` (progress: the record that names
+//! those two epochs), `metrics.parquet`, `training.svg`.
 
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
@@ -27,7 +28,7 @@ use crate::problem::{Problem, generate_instance};
 use crate::progress;
 use crate::robot::{Robot, robot_by_name};
 use crate::seed::{derive_seed, rng_for};
-use crate::stats::median;
+use crate::stats::{median, medians_by_key};
 
 /// The network's shape (the dimensions come from the robot and the length).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -236,11 +237,23 @@ impl TrainConfig {
         if !(t.learning_rate > 0.0 && t.learning_rate.is_finite()) {
             return bad("training.learning_rate", "must be a positive number".into());
         }
+        if t.max_rows == Some(0) {
+            return bad(
+                "training.max_rows",
+                "must be at least 1 (or left out)".into(),
+            );
+        }
         let e = &self.evaluation;
-        if e.every == 0 || e.instances == 0 || e.seeds == 0 || e.max_iterations == 0 {
+        if e.every == 0
+            || e.instances == 0
+            || e.seeds == 0
+            || e.max_iterations == 0
+            || e.library_size == 0
+        {
             return bad(
                 "evaluation",
-                "every, instances, seeds and max_iterations must be at least 1".into(),
+                "every, instances, seeds, max_iterations and library_size must be at least 1"
+                    .into(),
             );
         }
         if !(e.time_limit_s > 0.0 && e.time_limit_s.is_finite()) {
@@ -292,7 +305,7 @@ impl TrainConfig {
     }
 }
 
-/// The checkpoint folder of `length`: the best one or the last one.
+/// The checkpoint folder of `length` after `epoch` epochs.
 pub fn checkpoint_dir(run: &Path, length: usize, epoch: usize) -> PathBuf {
     run.join(format!("length_{length:02}"))
         .join(format!("epoch_{epoch:05}"))
@@ -399,21 +412,18 @@ impl Validation {
 /// same for the best cost (a ratio of 2 where nothing is comparable). Higher is better; the
 /// baseline scores about 10·p − 2 against itself.
 pub fn score(trials: &[Trial], baseline: &[Trial]) -> f64 {
-    let per_instance = |f: fn(&Trial) -> Option<f64>, instance: usize| {
-        median(
-            &baseline
-                .iter()
-                .filter(|t| t.solved && t.instance == instance)
-                .filter_map(f)
-                .collect::<Vec<_>>(),
-        )
-    };
     let ratios = |f: fn(&Trial) -> Option<f64>| {
+        let per_instance = medians_by_key(
+            baseline
+                .iter()
+                .filter(|t| t.solved)
+                .filter_map(|t| Some((t.instance, f(t)?))),
+        );
         median(
             &trials
                 .iter()
                 .filter(|t| t.solved)
-                .filter_map(|t| Some(f(t)? / per_instance(f, t.instance)?.max(1e-9)))
+                .filter_map(|t| Some(f(t)? / per_instance.get(&t.instance)?.max(1e-9)))
                 .collect::<Vec<_>>(),
         )
         .unwrap_or(2.0)
@@ -465,6 +475,30 @@ pub struct TrainSummary {
     /// Wall time of this run (s).
     pub wall_s: f64,
 }
+
+/// A training stopped because a model's loss stopped being a number: a setting to change (the
+/// learning rate, say), not a failure of the machine; `tune` counts such a trial as failed.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Diverged {
+    /// The model's primitive length.
+    pub length: usize,
+    /// The epoch whose mean loss was not finite.
+    pub epoch: usize,
+    /// That loss.
+    pub loss: f64,
+}
+
+impl std::fmt::Display for Diverged {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(
+            f,
+            "length {}: the loss diverged at epoch {} ({}); lower training.learning_rate (the last good checkpoints are kept)",
+            self.length, self.epoch, self.loss
+        )
+    }
+}
+
+impl std::error::Error for Diverged {}
 
 /// Training data of one length.
 struct LengthData {
@@ -591,17 +625,24 @@ fn validation(
     })
 }
 
-/// The baseline's trials on the validation set, computed once per run and cached.
+/// The baseline's trials on the validation set, computed once per run and cached. A resumed run
+/// whose validation set changed (the dataset's instance parameters, the planner defaults) is an
+/// error: its best checkpoint was chosen against the old baseline.
 fn baseline_trials(
     config: &TrainConfig,
     run: &Path,
     validation: &Validation,
     robot: &dyn Robot,
+    resuming: bool,
 ) -> anyhow::Result<Vec<Trial>> {
     let path = run.join("baseline.json");
     if let Ok(text) = std::fs::read_to_string(&path) {
         match serde_json::from_str::<BaselineFile>(&text) {
             Ok(file) if file.key == validation.key => return Ok(file.trials),
+            Ok(_) if resuming => anyhow::bail!(
+                "{}: the validation set changed since this run started (the dataset's instance parameters or the planner defaults), so its scores are no longer comparable; train under another name",
+                path.display()
+            ),
             Ok(_) => {}
             Err(e) => eprintln!(
                 "note: {}: unreadable ({e}); running the baseline again",
@@ -661,7 +702,7 @@ pub fn train(config: &TrainConfig, run: &Path, progress: bool) -> anyhow::Result
     let data = load_data(config, robot.as_ref())?;
     let validation = validation(config, &dataset, robot.clone())?;
     let baseline_clock = std::time::Instant::now();
-    let baseline = baseline_trials(config, &run, &validation, robot.as_ref())?;
+    let baseline = baseline_trials(config, &run, &validation, robot.as_ref(), resuming)?;
     let mut evaluation_s = baseline_clock.elapsed().as_secs_f64();
     let mut state: State = if resuming {
         serde_json::from_str(&read_text(&state_path)?)
@@ -748,12 +789,12 @@ pub fn train(config: &TrainConfig, run: &Path, progress: bool) -> anyhow::Result
         train_s += block_clock.elapsed().as_secs_f64();
         for (d, l) in data.iter().zip(&losses) {
             if let Some(e) = l.iter().position(|v| !v.is_finite()) {
-                anyhow::bail!(
-                    "length {}: the loss diverged at epoch {} ({}); lower training.learning_rate (the last good checkpoints are kept)",
-                    d.length,
-                    start + e + 1,
-                    l[e]
-                );
+                return Err(Diverged {
+                    length: d.length,
+                    epoch: start + e + 1,
+                    loss: f64::from(l[e]),
+                }
+                .into());
             }
         }
         samples_done += block * data.iter().map(|d| d.samples.len()).sum::<usize>();
@@ -784,7 +825,18 @@ pub fn train(config: &TrainConfig, run: &Path, progress: bool) -> anyhow::Result
                 });
             }
         }
-        let meta = |length: usize| serde_json::json!({"robot": config.robot, "length": length, "epoch": state.epoch});
+        // Self-describing checkpoints (DESIGN.md): what made them and how they scored.
+        let config_json = serde_json::to_value(config)?;
+        let meta = |length: usize| {
+            serde_json::json!({
+                "robot": config.robot,
+                "length": length,
+                "epoch": state.epoch,
+                "score": value,
+                "baseline_score": state.baseline_score,
+                "config": config_json,
+            })
+        };
         for (t, d) in trainers.iter().zip(&data) {
             t.save(
                 &checkpoint_dir(&run, d.length, state.epoch),

@@ -19,7 +19,7 @@ use serde::{Deserialize, Serialize};
 pub use config::{Space, TuneConfig};
 
 use crate::bench::Machine;
-use crate::diffusion::{TrainConfig, train};
+use crate::diffusion::{Diverged, TrainConfig, train};
 use crate::error::{read_text, write_atomic};
 use crate::parquet_io::{list_column, write_parquet};
 use crate::progress;
@@ -34,8 +34,9 @@ pub struct RungResult {
     pub trial: usize,
     /// Epochs the trial had been trained for.
     pub epochs: usize,
-    /// Its best planner score so far (the checkpoint it would deploy).
-    pub score: f64,
+    /// Its best planner score so far (the checkpoint it would deploy); None when its training
+    /// diverged (a failed trial, ranked last).
+    pub score: Option<f64>,
     /// Wall time of this rung's training and scoring (s).
     pub wall_s: f64,
 }
@@ -70,10 +71,11 @@ fn trial_dir(out: &Path, trial: usize) -> PathBuf {
     out.join("trials").join(format!("trial_{trial:02}"))
 }
 
-/// The trials of `rung` ranked best first (ties: lower index first).
+/// The trials of `rung` ranked best first (failed ones last; ties: lower index first).
 fn ranked(results: &[RungResult], rung: usize) -> Vec<usize> {
     let mut scored: Vec<&RungResult> = results.iter().filter(|r| r.rung == rung).collect();
-    scored.sort_by(|a, b| b.score.total_cmp(&a.score).then(a.trial.cmp(&b.trial)));
+    let key = |r: &RungResult| r.score.unwrap_or(f64::NEG_INFINITY);
+    scored.sort_by(|a, b| key(b).total_cmp(&key(a)).then(a.trial.cmp(&b.trial)));
     scored.iter().map(|r| r.trial).collect()
 }
 
@@ -129,30 +131,43 @@ pub fn run(config: &TuneConfig, out: &Path, progress: bool) -> anyhow::Result<Tu
             std::fs::create_dir_all(&dir)
                 .with_context(|| format!("cannot create {}", dir.display()))?;
             if shared_baseline.exists() && !dir.join("baseline.json").exists() {
-                std::fs::copy(&shared_baseline, dir.join("baseline.json"))
-                    .with_context(|| format!("cannot copy the baseline into {}", dir.display()))?;
+                let bytes = std::fs::read(&shared_baseline)
+                    .with_context(|| format!("cannot read {}", shared_baseline.display()))?;
+                write_atomic(&dir.join("baseline.json"), &bytes)?;
             }
             let started = std::time::Instant::now();
-            let summary = train(&config.trial(trial, epochs), &dir, false)
-                .with_context(|| format!("trial {trial}, rung {rung} ({epochs} epochs)"))?;
+            let score = match train(&config.trial(trial, epochs), &dir, false) {
+                Ok(summary) => {
+                    state.baseline_score = Some(summary.baseline_score);
+                    summary.best.map(|(score, _)| score)
+                }
+                Err(e) if e.downcast_ref::<Diverged>().is_some() => {
+                    bar.suspend(|| {
+                        eprintln!("trial {trial}, rung {rung}: {e:#}; it counts as failed")
+                    });
+                    None
+                }
+                Err(e) => {
+                    return Err(e.context(format!("trial {trial}, rung {rung} ({epochs} epochs)")));
+                }
+            };
             if !shared_baseline.exists() {
                 let bytes = std::fs::read(dir.join("baseline.json"))
                     .context("the first trial's baseline")?;
                 write_atomic(&shared_baseline, &bytes)?;
             }
-            state.baseline_score = Some(summary.baseline_score);
             state.results.push(RungResult {
                 rung,
                 trial,
                 epochs,
-                score: summary.best.map_or(f64::NEG_INFINITY, |(score, _)| score),
+                score,
                 wall_s: started.elapsed().as_secs_f64(),
             });
             write_atomic(&state_path, serde_json::to_string(&state)?.as_bytes())?;
             trained += 1;
             bar.set_message(format!(
-                "rung {rung} ({epochs} epochs), last score {:.2}",
-                summary.best.map_or(f64::NAN, |(s, _)| s)
+                "rung {rung} ({epochs} epochs), last score {}",
+                score.map_or("— (diverged)".to_string(), |s| format!("{s:.2}"))
             ));
             bar.inc(1);
         }
@@ -167,6 +182,16 @@ pub fn run(config: &TuneConfig, out: &Path, progress: bool) -> anyhow::Result<Tu
     let best = *ranked(&state.results, last)
         .first()
         .context("no trial reached the last rung")?;
+    if state
+        .results
+        .iter()
+        .any(|r| r.rung == last && r.trial == best && r.score.is_none())
+    {
+        anyhow::bail!(
+            "every trial of the last rung diverged; lower the learning rates of {}",
+            out.join("config.toml").display()
+        );
+    }
     let mut winner = config.trial(best, config.max_epochs);
     winner.name = format!("{}_best", config.name);
     write_atomic(&out.join("best.toml"), toml::to_string(&winner)?.as_bytes())?;
@@ -257,7 +282,10 @@ fn report(
             let cell = results
                 .iter()
                 .find(|r| r.rung == rung && r.trial == trial)
-                .map_or("—".to_string(), |r| format!("{:.2}", r.score));
+                .map_or("—".to_string(), |r| {
+                    r.score
+                        .map_or("diverged".to_string(), |s| format!("{s:.2}"))
+                });
             out.push_str(&format!(" {cell} |"));
         }
         out.push('\n');
@@ -346,7 +374,7 @@ mod tests {
     use super::*;
 
     #[test]
-    fn ranking_is_by_score_then_index() {
+    fn ranking_is_by_score_then_index_with_diverged_trials_last() {
         let r = |rung, trial, score| RungResult {
             rung,
             trial,
@@ -355,13 +383,14 @@ mod tests {
             wall_s: 0.0,
         };
         let results = [
-            r(0, 0, 7.0),
-            r(0, 1, 8.5),
-            r(0, 2, 8.5),
-            r(0, 3, 2.0),
-            r(1, 1, 9.0),
+            r(0, 0, Some(7.0)),
+            r(0, 4, None),
+            r(0, 1, Some(8.5)),
+            r(0, 2, Some(8.5)),
+            r(0, 3, Some(-20.0)),
+            r(1, 1, Some(9.0)),
         ];
-        assert_eq!(ranked(&results, 0), vec![1, 2, 0, 3]);
+        assert_eq!(ranked(&results, 0), vec![1, 2, 0, 3, 4]);
         assert_eq!(ranked(&results, 1), vec![1]);
     }
 }
