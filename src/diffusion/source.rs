@@ -12,7 +12,7 @@ use rand_chacha::ChaCha8Rng;
 use super::layout::{Condition, ProblemFeatures, condition_len, decode_sample, sample_len};
 use super::{Ddpm, TrainConfig};
 use crate::planner::PrimitiveSource;
-use crate::primitive::Primitive;
+use crate::primitive::{Primitive, order_by_dispersion};
 use crate::problem::Problem;
 use crate::robot::Robot;
 use crate::seed::{derive_seed, rng_for};
@@ -92,7 +92,8 @@ impl ModelSet {
 
     /// Samples `cache_factor`·n₀ primitives for `problem`: each model its fraction, asked for a
     /// best-cost solution with windows spread evenly over rel_loc ∈ [0, 1], in an order where every
-    /// prefix mixes the lengths by their fractions (to within one primitive per length). Samples that
+    /// prefix covers what the models propose (dispersion order per length, as the baseline
+    /// library) and mixes the lengths by their fractions (to within one primitive per length). Samples that
     /// leave the state bounds are redrawn (a few rounds at most, so a model that rarely decodes gives
     /// fewer primitives rather than a hang). Measures how long all this took.
     pub fn source(&self, problem: &Problem, n0: usize, seed: u64) -> DiffusionSource {
@@ -105,12 +106,14 @@ impl ModelSet {
             let wanted = (fraction * total as f64).round() as usize;
             let mut rng = rng_for(derive_seed(seed, &[slot as u64]), 0);
             let decoded = self.sample_decoded(model, *length, &features, wanted, &mut rng);
-            // Evenly spaced picks keep the rel_loc spread when more decoded than wanted; a
-            // stratified key (k + u)/n per length makes every prefix of the sorted cache a mix.
-            let n = wanted.min(decoded.len());
-            for k in 0..n {
+            // Ordered like the baseline library (greedy max-min dispersion), so that the first
+            // n_i cover the model's support instead of repeating its modes; a stratified key
+            // (k + u)/n per length then makes every prefix of the sorted cache a mix.
+            let ordered = order_by_dispersion(self.robot.as_ref(), decoded, wanted);
+            let n = ordered.len();
+            for (k, primitive) in ordered.into_iter().enumerate() {
                 let key = (k as f64 + order_rng.random::<f64>()) / n as f64;
-                keyed.push((key, decoded[k * decoded.len() / n].clone()));
+                keyed.push((key, primitive));
             }
         }
         keyed.sort_by(|a, b| a.0.total_cmp(&b.0));
