@@ -52,11 +52,10 @@ pub fn check_folder<T: DeserializeOwned + Stamped>(
     fingerprint: u64,
     kind: &str,
 ) -> Result<(), InputError> {
-    let entries = match std::fs::read_dir(dir) {
-        Ok(entries) => entries,
-        Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(()),
-        Err(e) => return Err(InputError::io(dir, e)),
-    };
+    if !dir.is_dir() {
+        return Ok(()); // a new folder (creating it is the caller's job, with its own error)
+    }
+    let entries = std::fs::read_dir(dir).map_err(|e| InputError::io(dir, e))?;
     let first = entries
         .filter_map(Result::ok)
         .map(|entry| entry.path())
