@@ -145,6 +145,8 @@ pub struct PlanArgs<'a> {
     pub delta: Option<f64>,
     /// Overrides the config's time limit (s).
     pub time_limit_s: Option<f64>,
+    /// Overrides the config's iteration budget.
+    pub max_iterations: Option<usize>,
     /// Overrides the config's heuristic weight.
     pub heuristic_weight: Option<f64>,
     /// Overrides the config's cap on primitives tried per expansion.
@@ -199,6 +201,9 @@ pub fn plan(args: &PlanArgs) -> anyhow::Result<bool> {
     if let Some(limit) = args.time_limit_s {
         params.time_limit_s = limit;
     }
+    if args.max_iterations.is_some() {
+        params.max_iterations = args.max_iterations;
+    }
     if let Some(w) = args.heuristic_weight {
         params.heuristic_weight = w;
     }
@@ -214,6 +219,7 @@ pub fn plan(args: &PlanArgs) -> anyhow::Result<bool> {
                 "heuristic_weight" => "--weight",
                 "delta_min" => "--delta (below the config's delta_min)",
                 "max_candidates" => "--max-candidates",
+                "max_iterations" => "--max-iterations",
                 "delta" => "--delta",
                 _ => "a flag",
             };
@@ -266,7 +272,11 @@ pub fn plan(args: &PlanArgs) -> anyhow::Result<bool> {
         outcome.time_s
     );
     let Some(best) = outcome.solutions.last().cloned() else {
-        eprintln!("no solution within {:.1} s", params.time_limit_s);
+        if outcome.hit_time_limit {
+            eprintln!("no solution within {:.1} s", params.time_limit_s);
+        } else {
+            eprintln!("no solution in {} iterations", outcome.iterations.len());
+        }
         return Ok(false);
     };
     let solution = Solution {

@@ -46,6 +46,11 @@ enum Command {
         /// Wall-time limit in seconds (overrides the config; default 10).
         #[arg(long, value_name = "S")]
         time_limit: Option<f64>,
+        /// Most iterations of the loop (overrides the config; default: until the time limit).
+        /// A budget that does not depend on the machine's speed: the same seed then gives the
+        /// same solutions on any machine, as long as the time limit is not reached first.
+        #[arg(long, value_name = "N")]
+        max_iterations: Option<usize>,
         /// Most applicable primitives tried per expansion (overrides the config; default 10).
         #[arg(long, value_name = "N")]
         max_candidates: Option<usize>,
@@ -265,6 +270,7 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
             search_only,
             delta,
             time_limit,
+            max_iterations,
             max_candidates,
             weight,
             seed,
@@ -279,6 +285,7 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
                 num_primitives,
                 delta,
                 time_limit_s: time_limit,
+                max_iterations,
                 heuristic_weight: weight,
                 max_candidates,
                 seed,

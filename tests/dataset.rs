@@ -111,7 +111,7 @@ fn the_dataset_is_valid_reproducible_and_resumable() {
         .unwrap();
     let clock = Instant::now();
     let parts = resumed.join("parts");
-    while clock.elapsed() < Duration::from_secs(60) {
+    while clock.elapsed() < Duration::from_secs_f64(common::SAFETY_NET_S) {
         let done = std::fs::read_dir(&parts).map(|d| d.count()).unwrap_or(0);
         if done >= 1 {
             break;
@@ -165,7 +165,7 @@ fn bad_configs_name_the_field() {
         ),
         (text.replace("instances = 6", "instances = 0"), "instances"),
         (
-            text.replace("time_limit_s = 20.0", "time_limit_s = 0.0"),
+            text.replace("time_limit_s = 300.0", "time_limit_s = 0.0"),
             "planner.time_limit_s",
         ),
         (

@@ -3,7 +3,7 @@
 
 mod common;
 
-use common::{CANONICAL, dbtrain, library_path, problem_path, scratch};
+use common::{CANONICAL, SAFETY_NET_S, dbtrain, library_path, problem_path, scratch};
 use dbtrain::check::{CheckOptions, check_trajectory};
 use dbtrain::planner::{LibrarySource, PlannerParams, default_params, plan};
 use dbtrain::primitive::load_library;
@@ -19,22 +19,45 @@ fn run(
     plan(problem, &mut LibrarySource::new(library), params, seed)
 }
 
+/// The robot's defaults with a budget of `iterations` that does not depend on the machine's speed;
+/// the wall-time limit is only a safety net that a correct run never reaches.
+fn budgeted(robot: &str, iterations: usize) -> PlannerParams {
+    PlannerParams {
+        time_limit_s: SAFETY_NET_S,
+        max_iterations: Some(iterations),
+        ..default_params(robot)
+    }
+}
+
+/// Iterations the loop may take to its first solution on a canonical problem. Every problem but
+/// one is solved in the first iteration with each seed; car1_v0/parallelpark_0 needs 9, 14 and 7
+/// (seeds 0, 1, 2), since its first searches' results are too short for the optimizer to repair.
+const FIRST_SOLUTION_ITERATIONS: usize = 20;
+
+/// Iterations of the anytime test: unicycle1_v0/parallelpark_0 (seed 0) finds its first solution
+/// in the first and a cheaper one in the second.
+const ANYTIME_ITERATIONS: usize = 4;
+
 #[test]
-fn every_canonical_problem_is_solved_with_three_seeds_within_ten_seconds() {
+fn every_canonical_problem_is_solved_with_three_seeds_within_an_iteration_budget() {
     for (robot, instance) in CANONICAL {
         let problem = Problem::load(&problem_path(robot, instance)).unwrap();
         let params = PlannerParams {
-            time_limit_s: 10.0,
             stop_after_first: true,
-            ..default_params(robot)
+            ..budgeted(robot, FIRST_SOLUTION_ITERATIONS)
         };
         for seed in 0..3 {
             let outcome = run(&problem, robot, &params, seed);
-            let first = outcome
-                .solutions
-                .first()
-                .unwrap_or_else(|| panic!("{robot}/{instance} seed {seed}: no solution"));
-            assert!(first.time_s <= 10.0);
+            assert!(
+                !outcome.hit_time_limit,
+                "{robot}/{instance}: safety net hit"
+            );
+            let first = outcome.solutions.first().unwrap_or_else(|| {
+                panic!(
+                    "{robot}/{instance} seed {seed}: no solution in {} iterations",
+                    outcome.iterations.len()
+                )
+            });
             let report = check_trajectory(
                 &problem,
                 &problem.world(),
@@ -55,12 +78,9 @@ fn every_canonical_problem_is_solved_with_three_seeds_within_ten_seconds() {
 #[test]
 fn the_anytime_list_improves_and_every_entry_is_feasible() {
     let problem = Problem::load(&problem_path("unicycle1_v0", "parallelpark_0")).unwrap();
-    let params = PlannerParams {
-        time_limit_s: 3.0,
-        ..default_params("unicycle1_v0")
-    };
+    let params = budgeted("unicycle1_v0", ANYTIME_ITERATIONS);
     let outcome = run(&problem, "unicycle1_v0", &params, 0);
-    assert!(!outcome.solutions.is_empty());
+    assert!(outcome.solutions.len() >= 2, "an improvement was found");
     for pair in outcome.solutions.windows(2) {
         assert!(pair[1].cost < pair[0].cost && pair[1].time_s >= pair[0].time_s);
     }
@@ -76,10 +96,10 @@ fn the_anytime_list_improves_and_every_entry_is_feasible() {
             .feasible
         );
     }
-    assert!(
-        outcome.time_s <= 3.0 + 2.0,
-        "stops near its limit ({} s)",
-        outcome.time_s
+    assert_eq!(
+        (outcome.iterations.len(), outcome.hit_time_limit),
+        (ANYTIME_ITERATIONS, false),
+        "stops at its iteration budget"
     );
 }
 
@@ -116,9 +136,8 @@ fn start_equal_to_goal_is_solved_at_once() {
     let text = "environment: {min: [0, 0], max: [3, 3], obstacles: []}\nrobots:\n  - {type: unicycle1_v0, start: [1, 1, 0], goal: [1, 1, 0]}\n";
     let problem = Problem::from_yaml(text, "same.yaml").unwrap();
     let params = PlannerParams {
-        time_limit_s: 1.0,
         stop_after_first: true,
-        ..default_params("unicycle1_v0")
+        ..budgeted("unicycle1_v0", 1)
     };
     let outcome = run(&problem, "unicycle1_v0", &params, 0);
     let first = &outcome.solutions[0];
@@ -130,15 +149,9 @@ fn start_equal_to_goal_is_solved_at_once() {
 fn an_unreachable_goal_and_a_zero_time_limit_give_no_solution() {
     let text = "environment:\n  min: [0, 0]\n  max: [6, 6]\n  obstacles:\n    - {type: box, center: [4, 2.8], size: [2, 0.2]}\n    - {type: box, center: [4, 5.2], size: [2, 0.2]}\n    - {type: box, center: [2.9, 4], size: [0.2, 2.6]}\n    - {type: box, center: [5.1, 4], size: [0.2, 2.6]}\nrobots:\n  - {type: unicycle1_v0, start: [1, 1, 0], goal: [4, 4, 0]}\n";
     let problem = Problem::from_yaml(text, "enclosed.yaml").unwrap();
-    let params = PlannerParams {
-        time_limit_s: 1.0,
-        ..default_params("unicycle1_v0")
-    };
-    assert!(
-        run(&problem, "unicycle1_v0", &params, 0)
-            .solutions
-            .is_empty()
-    );
+    let outcome = run(&problem, "unicycle1_v0", &budgeted("unicycle1_v0", 2), 0);
+    assert!(outcome.solutions.is_empty() && !outcome.hit_time_limit);
+    assert_eq!(outcome.iterations.len(), 2);
     let kink = Problem::load(&problem_path("unicycle1_v0", "kink_0")).unwrap();
     let zero = PlannerParams {
         time_limit_s: 0.0,
@@ -165,8 +178,10 @@ fn plan_command_writes_the_anytime_list_and_refuses_bad_configs() {
         p,
         "--primitives",
         lib,
+        "--max-iterations",
+        "3",
         "--time-limit",
-        "2",
+        "600",
         "--out",
         out_s,
     ]);

@@ -63,6 +63,7 @@ fn bvp_primitives_follow_the_dynamics_reach_their_goals_and_are_deterministic() 
         let config = BvpConfig {
             count: 12,
             seed: 2,
+            time_limit_s: common::SAFETY_NET_S,
             ..Default::default()
         };
         let (library, report) = bvp_library(robot.clone(), &config, false);
@@ -185,7 +186,7 @@ fn search_solves_every_canonical_problem_within_delta() {
         let delta = DELTA;
         let params = SearchParams {
             delta,
-            time_limit_s: 60.0,
+            time_limit_s: common::SAFETY_NET_S,
             ..Default::default()
         };
         let outcome = search(
@@ -227,7 +228,7 @@ fn an_enclosed_goal_returns_no_solution_within_the_limits() {
     for params in [
         SearchParams {
             delta: 0.3,
-            time_limit_s: 30.0,
+            time_limit_s: common::SAFETY_NET_S,
             max_expansions: 20_000,
             ..Default::default()
         },
@@ -252,7 +253,7 @@ fn an_enclosed_goal_returns_no_solution_within_the_limits() {
     let index = primitive_index(&problem, &small);
     let params = SearchParams {
         delta: 0.3,
-        time_limit_s: 60.0,
+        time_limit_s: common::SAFETY_NET_S,
         max_expansions: usize::MAX,
         ..Default::default()
     };
@@ -284,6 +285,8 @@ fn plan_search_only_writes_what_check_max_jump_accepts() {
         "--search-only",
         "--delta",
         "0.5",
+        "--time-limit",
+        "600",
         "--out",
         out.to_str().unwrap(),
     ]);
@@ -436,7 +439,7 @@ fn a_weighted_heuristic_finds_a_solution_with_fewer_expansions() {
         let params = SearchParams {
             delta: 0.5,
             heuristic_weight: w,
-            time_limit_s: 60.0,
+            time_limit_s: common::SAFETY_NET_S,
             ..Default::default()
         };
         search(

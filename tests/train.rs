@@ -166,8 +166,10 @@ fn tiny_training_checkpoints_resumes_and_feeds_the_planner() {
         problem_path.to_str().unwrap(),
         "--model",
         whole.to_str().unwrap(),
+        "--max-iterations",
+        "2",
         "--time-limit",
-        "5",
+        "600",
         "--out",
         out.to_str().unwrap(),
     ]);

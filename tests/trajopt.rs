@@ -3,13 +3,22 @@
 
 mod common;
 
-use common::{CANONICAL, library_path, problem_path, solution_path};
+use common::{CANONICAL, SAFETY_NET_S, library_path, problem_path, solution_path};
 use dbtrain::check::{CheckOptions, check_trajectory};
 use dbtrain::primitive::load_library;
 use dbtrain::problem::{Problem, Solution};
 use dbtrain::search::{SearchParams, primitive_index, search};
 use dbtrain::seed::rng_for;
 use dbtrain::trajopt::{TrajoptParams, optimize};
+
+/// The default parameters with the wall-time limit as a safety net only: the optimizer's iteration
+/// budget ends every call, so the results do not depend on the machine's speed.
+fn trajopt_params() -> TrajoptParams {
+    TrajoptParams {
+        time_limit_s: SAFETY_NET_S,
+        ..Default::default()
+    }
+}
 
 fn feasible(problem: &Problem, states: &[Vec<f64>], actions: &[Vec<f64>]) -> bool {
     let report = check_trajectory(
@@ -34,7 +43,7 @@ fn a_feasible_trajectory_stays_feasible_and_a_perturbed_one_is_repaired() {
     )
     .unwrap();
     let world = problem.world();
-    let fixed = TrajoptParams::default();
+    let fixed = trajopt_params();
     let kept = optimize(
         &problem,
         &world,
@@ -91,7 +100,7 @@ fn two_primitives_joined_by_a_jump_in_free_space_are_repaired() {
         &states,
         &actions,
         true,
-        &TrajoptParams::default(),
+        &trajopt_params(),
     );
     assert!(
         feasible(&problem, &result.states, &result.actions),
@@ -132,7 +141,7 @@ fn search_results_on_canonical_problems_are_repaired() {
             &found.states,
             &found.actions,
             true,
-            &TrajoptParams::default(),
+            &trajopt_params(),
         );
         let ok = feasible(&problem, &result.states, &result.actions);
         assert!(

@@ -4,6 +4,11 @@
 use std::path::{Path, PathBuf};
 use std::process::Output;
 
+/// A wall-time limit that no correct run reaches (s). Tests bound their work by budgets that do
+/// not depend on the machine's speed (iterations, expansions, epochs); this only ends a run that
+/// hangs, so a slow or busy machine gives the same results as a fast one.
+pub const SAFETY_NET_S: f64 = 600.0;
+
 /// The nine canonical problems as (robot, instance).
 pub const CANONICAL: [(&str, &str); 9] = [
     ("unicycle1_v0", "bugtrap_0"),
