@@ -16,6 +16,7 @@ pub mod bench;
 pub mod check;
 pub mod cli_instances;
 pub mod commands;
+pub mod corpus;
 pub mod dataset;
 pub mod diffusion;
 pub mod error;

@@ -207,6 +207,11 @@ enum Command {
         #[arg(long)]
         seed: Option<u64>,
     },
+    /// Dump the trajectory optimizer's corpus: the δ-bounded search results kMP-db-A* hands to
+    /// the optimizer on a robot's canonical problems (several seeds, the first iterations) and
+    /// on random instances drawn like its default dataset's, for `cargo bench --bench trajopt`.
+    /// Iteration budgets only, so the same flags give the same corpus on any machine.
+    Corpus(dbtrain::commands::CorpusArgs),
     /// Draw a problem and, optionally, a solution as SVG or PNG (by the extension of --out).
     Render {
         /// Problem file (dynobench YAML).
@@ -251,6 +256,10 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
             } else {
                 ExitCode::from(1)
             })
+        }
+        Command::Corpus(args) => {
+            dbtrain::commands::corpus(&args)?;
+            Ok(ExitCode::SUCCESS)
         }
         Command::Render {
             problem,

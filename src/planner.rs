@@ -16,7 +16,7 @@ use crate::primitive::{Primitive, PrimitiveLibrary, cut_into_pieces};
 use crate::problem::{AnytimeSolution, Problem};
 use crate::search::{SearchParams, SearchStats, primitive_index, search};
 use crate::seed::rng_for;
-use crate::trajopt::{TrajoptParams, optimize};
+use crate::trajopt::{TrajoptMethod, TrajoptParams, optimize};
 
 /// Where the planner's primitives come from: "give me the primitives for iteration i".
 pub trait PrimitiveSource {
@@ -73,6 +73,30 @@ pub struct PlannerParams {
     /// The search prunes at c_max·(1 + slack): its δ-bounded costs run above what the optimizer
     /// makes of them, so pruning at c_max itself would stop improvement after the first solution.
     pub c_max_slack: f64,
+    /// The trajectory optimizer (the `[trajopt]` table).
+    pub trajopt: TrajoptSettings,
+}
+
+/// The trajectory optimizer's settings in a planner config.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct TrajoptSettings {
+    /// The algorithm: `augmented-lagrangian` or `sqp-clarabel` (both kept, so they can be
+    /// compared on the optimizer's corpus at any time).
+    pub method: TrajoptMethod,
+    /// Wall-time budget of one optimizer call (s), at most what is left of the run: one
+    /// hopeless repair cannot eat the whole run. The optimizer's iteration budget normally
+    /// ends a call long before.
+    pub time_limit_s: f64,
+}
+
+impl Default for TrajoptSettings {
+    fn default() -> Self {
+        TrajoptSettings {
+            method: TrajoptMethod::default(),
+            time_limit_s: 2.0,
+        }
+    }
 }
 
 impl Default for PlannerParams {
@@ -90,6 +114,7 @@ impl Default for PlannerParams {
             heuristic_weight: 1.0,
             extracted_steps: (5, 20),
             c_max_slack: 0.5,
+            trajopt: TrajoptSettings::default(),
         }
     }
 }
@@ -139,6 +164,12 @@ impl PlannerParams {
         if self.extracted_steps.0 == 0 || self.extracted_steps.0 > self.extracted_steps.1 {
             return bad("extracted_steps", "must be [min, max] with 1 ≤ min ≤ max");
         }
+        if !(self.trajopt.time_limit_s > 0.0 && self.trajopt.time_limit_s.is_finite()) {
+            return bad(
+                "trajopt.time_limit_s",
+                "must be a positive number of seconds",
+            );
+        }
         Ok(())
     }
 }
@@ -182,6 +213,31 @@ pub fn plan(
     source: &mut dyn PrimitiveSource,
     params: &PlannerParams,
     seed: u64,
+) -> PlanOutcome {
+    plan_observed(problem, source, params, seed, &mut |_| {})
+}
+
+/// A db-A* result on its way to the optimizer: what the optimizer's corpus records, so that
+/// optimizers can be compared on exactly what the planner hands them.
+#[derive(Debug, Clone, Copy)]
+pub struct SearchResult<'a> {
+    /// Iteration i of the loop.
+    pub iteration: usize,
+    /// δ_i of the search.
+    pub delta: f64,
+    /// The δ-bounded trajectory's states.
+    pub states: &'a [Vec<f64>],
+    /// Its actions.
+    pub actions: &'a [Vec<f64>],
+}
+
+/// `plan`, calling `on_search` with every search result before it is optimized.
+pub fn plan_observed(
+    problem: &Problem,
+    source: &mut dyn PrimitiveSource,
+    params: &PlannerParams,
+    seed: u64,
+    on_search: &mut dyn FnMut(SearchResult),
 ) -> PlanOutcome {
     let clock = Instant::now();
     let robot = problem.robot.as_ref();
@@ -228,8 +284,16 @@ pub fn plan(
             cost: None,
         };
         if let Some(path) = found.solution {
+            on_search(SearchResult {
+                iteration,
+                delta,
+                states: &path.states,
+                actions: &path.actions,
+            });
+            let left = (params.time_limit_s - clock.elapsed().as_secs_f64()).max(0.0);
             let trajopt = TrajoptParams {
-                time_limit_s: (params.time_limit_s - clock.elapsed().as_secs_f64()).max(0.0),
+                method: params.trajopt.method,
+                time_limit_s: params.trajopt.time_limit_s.min(left),
                 ..Default::default()
             };
             let result = optimize(problem, &world, &path.states, &path.actions, true, &trajopt);
@@ -320,9 +384,7 @@ pub fn params_with_overrides(
 ) -> Result<PlannerParams, InputError> {
     let defaults = default_params(robot);
     let mut table = toml::Table::try_from(defaults).unwrap_or_default();
-    for (key, value) in overrides {
-        table.insert(key.clone(), value.clone());
-    }
+    merge_tables(&mut table, overrides);
     let params: PlannerParams =
         toml::Value::Table(table)
             .try_into()
@@ -334,4 +396,19 @@ pub fn params_with_overrides(
         .validate(file)
         .map_err(|e| e.in_section("planner."))?;
     Ok(params)
+}
+
+/// Writes `overrides` over `table`, key by key inside nested tables (so `[planner.trajopt]`
+/// with one key keeps the robot's other optimizer settings).
+fn merge_tables(table: &mut toml::Table, overrides: &toml::Table) {
+    for (key, value) in overrides {
+        match (table.get_mut(key), value) {
+            (Some(toml::Value::Table(inner)), toml::Value::Table(more)) => {
+                merge_tables(inner, more)
+            }
+            _ => {
+                table.insert(key.clone(), value.clone());
+            }
+        }
+    }
 }

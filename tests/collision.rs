@@ -129,7 +129,7 @@ fn world_without_obstacles_is_free_everywhere() {
 }
 
 /// The grid finds far obstacles too: the distance equals a brute-force minimum over single-obstacle
-/// worlds, for many scattered obstacles.
+/// worlds, for many scattered obstacles; the cut-off query agrees with it within its cutoff.
 #[test]
 fn grid_search_agrees_with_brute_force() {
     let mut obstacles = String::new();
@@ -171,5 +171,21 @@ fn grid_search_agrees_with_brute_force() {
             brute > 0.0,
             "x={x:?}"
         );
+        // Within a cutoff: the exact distance of each part whose nearest obstacle is that near,
+        // no obstacle for the others.
+        let robot = problem.robot.as_ref();
+        let mut exact = [dbtrain::problem::SignedDistance::NONE; dbtrain::robot::MAX_PARTS];
+        let mut near = exact;
+        let n = world.part_signed_distances(robot, &x, &mut exact);
+        for cutoff in [0.3, 1.0] {
+            world.part_signed_distances_within(robot, &x, cutoff, &mut near);
+            for (e, c) in exact[..n].iter().zip(&near) {
+                if e.distance <= cutoff {
+                    assert!((e.distance - c.distance).abs() < 1e-12, "x={x:?}");
+                } else {
+                    assert!(c.obstacle.is_none() && c.distance.is_infinite(), "x={x:?}");
+                }
+            }
+        }
     }
 }

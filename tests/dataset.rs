@@ -165,8 +165,15 @@ fn bad_configs_name_the_field() {
         ),
         (text.replace("instances = 6", "instances = 0"), "instances"),
         (
-            text.replace("time_limit_s = 300.0", "time_limit_s = 0.0"),
+            text.replacen("time_limit_s = 300.0", "time_limit_s = 0.0", 1),
             "planner.time_limit_s",
+        ),
+        (
+            text.replace(
+                "trajopt.time_limit_s = 300.0",
+                "trajopt.time_limit_s = -1.0",
+            ),
+            "planner.trajopt.time_limit_s",
         ),
         (
             text.replace("lengths = [5, 10, 15, 20]", "lengths = []"),

@@ -22,21 +22,23 @@ fn run(
 /// The robot's defaults with a budget of `iterations` that does not depend on the machine's speed;
 /// the wall-time limit is only a safety net that a correct run never reaches.
 fn budgeted(robot: &str, iterations: usize) -> PlannerParams {
-    PlannerParams {
+    let mut params = PlannerParams {
         time_limit_s: SAFETY_NET_S,
         max_iterations: Some(iterations),
         ..default_params(robot)
-    }
+    };
+    params.trajopt.time_limit_s = SAFETY_NET_S;
+    params
 }
 
-/// Iterations the loop may take to its first solution on a canonical problem. Every problem but
-/// one is solved in the first iteration with each seed; car1_v0/parallelpark_0 needs 9, 14 and 7
-/// (seeds 0, 1, 2), since its first searches' results are too short for the optimizer to repair.
-const FIRST_SOLUTION_ITERATIONS: usize = 20;
+/// Iterations the loop may take to its first solution on a canonical problem. With the fixture
+/// libraries every problem is solved in the first iteration with seeds 0, 1 and 2, except
+/// car1_v0/parallelpark_0 with seed 0, which needs 2; the budget leaves room for small changes.
+const FIRST_SOLUTION_ITERATIONS: usize = 5;
 
 /// Iterations of the anytime test: unicycle1_v0/parallelpark_0 (seed 0) finds its first solution
-/// in the first and a cheaper one in the second.
-const ANYTIME_ITERATIONS: usize = 4;
+/// (3.1 s) in the first and a cheaper one (3.0 s) by the sixth.
+const ANYTIME_ITERATIONS: usize = 6;
 
 #[test]
 fn every_canonical_problem_is_solved_with_three_seeds_within_an_iteration_budget() {

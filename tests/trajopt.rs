@@ -1,5 +1,6 @@
-//! Trajectory optimization: feasible trajectories stay put, perturbed ones improve, and
-//! δ-discontinuous trajectories are repaired into ones `check` accepts.
+//! Trajectory optimization, every method: feasible trajectories stay feasible and no dearer,
+//! perturbed ones improve, δ-discontinuous trajectories are repaired into ones `check` accepts,
+//! a converged result is never infeasible, and bad guesses fail cleanly.
 
 mod common;
 
@@ -9,12 +10,14 @@ use dbtrain::primitive::load_library;
 use dbtrain::problem::{Problem, Solution};
 use dbtrain::search::{SearchParams, primitive_index, search};
 use dbtrain::seed::rng_for;
-use dbtrain::trajopt::{TrajoptParams, optimize};
+use dbtrain::trajopt::{TrajoptMethod, TrajoptParams, optimize};
 
-/// The default parameters with the wall-time limit as a safety net only: the optimizer's iteration
-/// budget ends every call, so the results do not depend on the machine's speed.
-fn trajopt_params() -> TrajoptParams {
+/// The default parameters of `method` with the wall-time limit as a safety net only: the
+/// optimizer's iteration budget ends every call, so the results do not depend on the machine's
+/// speed.
+fn trajopt_params(method: TrajoptMethod) -> TrajoptParams {
     TrajoptParams {
+        method,
         time_limit_s: SAFETY_NET_S,
         ..Default::default()
     }
@@ -36,6 +39,13 @@ fn feasible(problem: &Problem, states: &[Vec<f64>], actions: &[Vec<f64>]) -> boo
 
 #[test]
 fn a_feasible_trajectory_stays_feasible_and_a_perturbed_one_is_repaired() {
+    for method in TrajoptMethod::ALL {
+        eprintln!("{}", method.name());
+        feasible_and_perturbed(method);
+    }
+}
+
+fn feasible_and_perturbed(method: TrajoptMethod) {
     let problem = Problem::load(&problem_path("unicycle1_v0", "kink_0")).unwrap();
     let reference = Solution::load(
         &solution_path("unicycle1_v0", "kink_0"),
@@ -43,7 +53,7 @@ fn a_feasible_trajectory_stays_feasible_and_a_perturbed_one_is_repaired() {
     )
     .unwrap();
     let world = problem.world();
-    let fixed = trajopt_params();
+    let fixed = trajopt_params(method);
     let kept = optimize(
         &problem,
         &world,
@@ -71,10 +81,33 @@ fn a_feasible_trajectory_stays_feasible_and_a_perturbed_one_is_repaired() {
         repaired.max_violation
     );
     assert!(feasible(&problem, &repaired.states, &repaired.actions));
+    // With free time, a feasible trajectory stays feasible and gets no dearer.
+    let free = optimize(
+        &problem,
+        &world,
+        &reference.states,
+        &reference.actions,
+        true,
+        &fixed,
+    );
+    assert!(feasible(&problem, &free.states, &free.actions));
+    assert!(
+        free.actions.len() <= reference.actions.len(),
+        "{}: {} steps from {}",
+        method.name(),
+        free.actions.len(),
+        reference.actions.len()
+    );
 }
 
 #[test]
 fn two_primitives_joined_by_a_jump_in_free_space_are_repaired() {
+    for method in TrajoptMethod::ALL {
+        joined_by_a_jump(method);
+    }
+}
+
+fn joined_by_a_jump(method: TrajoptMethod) {
     // Straight ahead for 1 s, then a second straight piece that starts 0.2 to the side.
     let text = "environment: {min: [0, 0], max: [5, 5], obstacles: []}\nrobots:\n  - {type: unicycle1_v0, start: [1, 1, 0], goal: [2, 1.2, 0]}\n";
     let problem = Problem::from_yaml(text, "free.yaml").unwrap();
@@ -100,20 +133,20 @@ fn two_primitives_joined_by_a_jump_in_free_space_are_repaired() {
         &states,
         &actions,
         true,
-        &trajopt_params(),
+        &trajopt_params(method),
     );
     assert!(
         feasible(&problem, &result.states, &result.actions),
-        "{result:?}"
+        "{}: {result:?}",
+        method.name()
     );
 }
 
-/// Every canonical search result, optimized: the optimizer never claims convergence on a
-/// trajectory `check` rejects, and it repairs the first search result of 8 of the 9 problems.
-/// The ninth, car1_v0/parallelpark_0, is a known gap (issue 4 stays open for it): the search's
-/// 3.2–3.5 s δ-bounded result is far shorter than a real parking manoeuvre (the best known is
-/// 7.9 s, reversing at ≤ 0.1 m/s with the trailer at its hitch limit), and the SQP stops in a
-/// local minimum with a 0.045 residual at the last step.
+/// Every canonical search result, optimized by every method: no method claims convergence on a
+/// trajectory `check` rejects, and the default (augmented Lagrangian) repairs the first search
+/// result of all nine problems. The SQP, kept as the reference, stops on car1_v0/parallelpark_0
+/// in a local minimum with a residual at the last step: the search's 3.2–3.5 s δ-bounded result
+/// is far shorter than a real parking manoeuvre with the trailer at its hitch limit.
 #[test]
 fn search_results_on_canonical_problems_are_repaired() {
     for (robot, instance) in CANONICAL {
@@ -135,20 +168,92 @@ fn search_results_on_canonical_problems_are_repaired() {
         )
         .solution
         .unwrap();
+        for method in TrajoptMethod::ALL {
+            let result = optimize(
+                &problem,
+                &world,
+                &found.states,
+                &found.actions,
+                true,
+                &trajopt_params(method),
+            );
+            let ok = feasible(&problem, &result.states, &result.actions);
+            let name = method.name();
+            eprintln!(
+                "{robot}/{instance} {name}: repaired {ok}, {} iterations",
+                result.iterations
+            );
+            assert!(
+                ok || !result.converged,
+                "{robot}/{instance} {name}: converged but infeasible"
+            );
+            let known_gap = method == TrajoptMethod::SqpClarabel
+                && (robot, instance) == ("car1_v0", "parallelpark_0");
+            assert!(ok || known_gap, "{robot}/{instance} {name}: not repaired");
+        }
+    }
+}
+
+/// A guess straight through an obstacle: repaired around it or reported as not converged,
+/// never returned as a converged trajectory that `check` rejects.
+#[test]
+fn a_guess_through_an_obstacle_is_repaired_or_reported_failed() {
+    let text = "environment:\n  min: [0, 0]\n  max: [5, 5]\n  obstacles:\n    - {type: box, center: [2.5, 1.0], size: [0.6, 0.6]}\nrobots:\n  - {type: unicycle1_v0, start: [1, 1, 0], goal: [4, 1, 0]}\n";
+    let problem = Problem::from_yaml(text, "through.yaml").unwrap();
+    let states: Vec<Vec<f64>> = (0..=60)
+        .map(|k| vec![1.0 + 0.05 * k as f64, 1.0, 0.0])
+        .collect();
+    let actions = vec![vec![0.5, 0.0]; 60];
+    for method in TrajoptMethod::ALL {
         let result = optimize(
             &problem,
-            &world,
-            &found.states,
-            &found.actions,
+            &problem.world(),
+            &states,
+            &actions,
             true,
-            &trajopt_params(),
+            &trajopt_params(method),
         );
         let ok = feasible(&problem, &result.states, &result.actions);
-        assert!(
-            ok || !result.converged,
-            "{robot}/{instance}: converged but infeasible"
-        );
-        let known_gap = (robot, instance) == ("car1_v0", "parallelpark_0");
-        assert!(ok || known_gap, "{robot}/{instance} was not repaired");
+        assert!(ok || !result.converged, "{}", method.name());
+    }
+}
+
+/// An empty guess, NaN in the guess and a guess of the wrong dimension give a failed result.
+#[test]
+fn bad_guesses_give_a_failed_result_not_a_panic() {
+    let problem = Problem::load(&problem_path("unicycle1_v0", "kink_0")).unwrap();
+    let world = problem.world();
+    let good_states = vec![vec![1.0, 1.0, 0.0]; 3];
+    let good_actions = vec![vec![0.1, 0.0]; 2];
+    let mut nan = good_states.clone();
+    nan[1][0] = f64::NAN;
+    type Guess = (&'static str, Vec<Vec<f64>>, Vec<Vec<f64>>);
+    let cases: [Guess; 4] = [
+        ("empty", vec![], vec![]),
+        ("NaN", nan, good_actions.clone()),
+        (
+            "wrong state dimension",
+            vec![vec![1.0, 1.0]; 3],
+            good_actions.clone(),
+        ),
+        (
+            "actions do not match states",
+            good_states,
+            vec![vec![0.1, 0.0]; 5],
+        ),
+    ];
+    for method in TrajoptMethod::ALL {
+        for (name, states, actions) in &cases {
+            let result = optimize(
+                &problem,
+                &world,
+                states,
+                actions,
+                true,
+                &trajopt_params(method),
+            );
+            assert!(!result.converged, "{name}");
+            assert!(result.actions.is_empty() && result.states == vec![problem.start.clone()]);
+        }
     }
 }

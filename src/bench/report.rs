@@ -210,10 +210,12 @@ pub fn markdown(
         env!("CARGO_PKG_VERSION")
     ));
     out.push_str(&format!(
-        "Planner: time limit {} s, {budget}, n₀ = {}, δ₀ = {} (sweeps change one of them). Baseline: {} rollout primitives, drawn afresh for each trial index (trial t uses the same draw on every instance and setting). Model: primitives sampled for each problem and trial before the loop (inference {} s per trial, not counted in d). Both arms use the same planner seed in each trial. A trial counts as solved only when `check` accepts its solution ({} reported solutions were rejected); failed trials count in p and have no d or cost. Regret r_x = 100·(x − x̃_B)/x̃_B against the baseline's median on the same instance (paper §VI); model trials on an instance the baseline never solved have none. Cells: median [25 %, 75 %].\n\n",
+        "Planner: time limit {} s, {budget}, n₀ = {}, δ₀ = {} (sweeps change one of them), optimizer {} (at most {} s per call). Baseline: {} rollout primitives, drawn afresh for each trial index (trial t uses the same draw on every instance and setting). Model: primitives sampled for each problem and trial before the loop (inference {} s per trial, not counted in d). Both arms use the same planner seed in each trial. A trial counts as solved only when `check` accepts its solution ({} reported solutions were rejected); failed trials count in p and have no d or cost. Regret r_x = 100·(x − x̃_B)/x̃_B against the baseline's median on the same instance (paper §VI); model trials on an instance the baseline never solved have none. Cells: median [25 %, 75 %].\n\n",
         p.time_limit_s,
         p.primitives,
         p.delta,
+        p.trajopt.method.name(),
+        p.trajopt.time_limit_s,
         config.library_size,
         spread(&inference, 2),
         rejected

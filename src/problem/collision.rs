@@ -311,10 +311,16 @@ impl CollisionWorld {
         self.parts_free(&parts[..n])
     }
 
-    /// Signed distance of one footprint box to the nearest obstacle: searches a growing window
-    /// around the box, which is exact because an obstacle at distance ≤ r has its AABB within r of
-    /// the box's AABB.
-    fn part_signed_distance(&self, part: &BoxPart, part_index: usize) -> SignedDistance {
+    /// Signed distance of one footprint box to the nearest obstacle within `cutoff` (`NONE`
+    /// when there is none; `f64::INFINITY` for the nearest at any range): searches a growing
+    /// window around the box, which is exact because an obstacle at distance ≤ r has its AABB
+    /// within r of the box's AABB.
+    fn part_signed_distance(
+        &self,
+        part: &BoxPart,
+        part_index: usize,
+        cutoff: f64,
+    ) -> SignedDistance {
         let mut best = SignedDistance::NONE;
         if self.obstacles.is_empty() {
             return best;
@@ -334,10 +340,11 @@ impl CollisionWorld {
         ]
         .into_iter()
         .fold(0.0, f64::max);
-        let mut reach = self.cell;
+        let mut reach = self.cell.min(cutoff);
         loop {
-            let last = reach >= cover;
-            let prediction = if last { f64::MAX } else { reach };
+            let everything = reach >= cover;
+            let last = everything || reach >= cutoff;
+            let prediction = if everything { f64::MAX } else { reach };
             let window = [
                 aabb[0] - reach,
                 aabb[1] - reach,
@@ -365,7 +372,7 @@ impl CollisionWorld {
             if best.distance <= reach || last {
                 return best;
             }
-            reach *= 2.0;
+            reach = (reach * 2.0).min(cutoff);
         }
     }
 
@@ -390,11 +397,24 @@ impl CollisionWorld {
         x: &[f64],
         out: &mut [SignedDistance],
     ) -> usize {
+        self.part_signed_distances_within(robot, x, f64::INFINITY, out)
+    }
+
+    /// `part_signed_distances` for obstacles within `cutoff` (m) only: a part with none that
+    /// near gets `SignedDistance::NONE`. Far cheaper in open space, where the exact search
+    /// widens its window until it meets an obstacle; the optimizer ignores far obstacles anyway.
+    pub fn part_signed_distances_within(
+        &self,
+        robot: &dyn Robot,
+        x: &[f64],
+        cutoff: f64,
+        out: &mut [SignedDistance],
+    ) -> usize {
         let mut parts = [BoxPart::default(); MAX_PARTS];
         let n = robot.num_parts();
         robot.collision_parts(x, &mut parts[..n]);
         for (i, part) in parts[..n].iter().enumerate() {
-            out[i] = self.part_signed_distance(part, i);
+            out[i] = self.part_signed_distance(part, i, cutoff);
         }
         n
     }

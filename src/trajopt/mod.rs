@@ -9,6 +9,8 @@
 //! free time, the result is resampled to dt and optimized again with s = 1, so the output is plain
 //! Euler at the robot's dt. Angles are optimized unwrapped (continuous) and wrapped at the end.
 
+mod al;
+mod banded;
 mod qp;
 
 use std::time::Instant;
@@ -18,11 +20,47 @@ use crate::robot::{MAX_NX, MAX_PARTS, Robot, wrap_angle};
 
 pub use qp::QpStats;
 
+/// Which algorithm repairs a trajectory; both solve the same problem (free final time, exact
+/// Euler dynamics at dt in the output, start and goal pinned, bounds, the car's articulation
+/// limit, clearance of every footprint part), so they can be compared on the same corpus.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum TrajoptMethod {
+    /// Sequential quadratic programming: a general sparse QP per iteration, solved by Clarabel.
+    SqpClarabel,
+    /// Augmented Lagrangian over multiple shooting: damped Gauss–Newton steps on block-banded
+    /// normal equations, one banded Cholesky factorization each. The default: on the corpus it
+    /// is 4–6× faster than the SQP and solves more (`cargo bench --bench trajopt`).
+    #[default]
+    AugmentedLagrangian,
+}
+
+impl TrajoptMethod {
+    /// Every method, the reference (today's SQP) first.
+    pub const ALL: [TrajoptMethod; 2] = [
+        TrajoptMethod::SqpClarabel,
+        TrajoptMethod::AugmentedLagrangian,
+    ];
+
+    /// The name used in configs and reports.
+    pub fn name(self) -> &'static str {
+        match self {
+            TrajoptMethod::SqpClarabel => "sqp-clarabel",
+            TrajoptMethod::AugmentedLagrangian => "augmented-lagrangian",
+        }
+    }
+}
+
 /// Parameters of the optimizer.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct TrajoptParams {
+    /// The algorithm.
+    pub method: TrajoptMethod,
     /// Most SQP iterations per phase (free time, then fixed time).
     pub max_iterations: usize,
+    /// Most Gauss–Newton steps per phase of the augmented-Lagrangian method (each one banded
+    /// factorization, far cheaper than an SQP iteration).
+    pub max_newton_steps: usize,
     /// Initial trust-region half width on every state and control component.
     pub trust_region: f64,
     /// ℓ1 penalty weight ρ on dynamics residuals and collision violations.
@@ -54,7 +92,9 @@ pub struct TrajoptParams {
 impl Default for TrajoptParams {
     fn default() -> Self {
         TrajoptParams {
+            method: TrajoptMethod::default(),
             max_iterations: 40,
+            max_newton_steps: 300,
             trust_region: 0.5,
             penalty: 100.0,
             time_weight: 1.0,
@@ -255,6 +295,32 @@ fn sqp(
     (iterations, violation <= tolerance)
 }
 
+/// One phase (free or fixed time) by the chosen method: iterations used and convergence.
+fn phase(
+    problem: &Problem,
+    world: &CollisionWorld,
+    t: &mut Trajectory,
+    free_time: bool,
+    params: &TrajoptParams,
+    deadline: Instant,
+    workspace: &mut qp::QpWorkspace,
+) -> (usize, bool) {
+    match params.method {
+        TrajoptMethod::SqpClarabel => {
+            sqp(problem, world, t, free_time, params, deadline, workspace)
+        }
+        TrajoptMethod::AugmentedLagrangian => al::solve(
+            problem,
+            world,
+            t,
+            free_time,
+            params,
+            deadline,
+            &mut workspace.stats,
+        ),
+    }
+}
+
 /// Resamples a time-scaled trajectory to the robot's dt: K' = round(s·K) steps, states
 /// interpolated linearly in time, controls held piecewise constant.
 fn resample(t: &Trajectory) -> Trajectory {
@@ -284,7 +350,9 @@ fn resample(t: &Trajectory) -> Trajectory {
 }
 
 /// Repairs `states`/`actions` (e.g. a db-A* result) into a trajectory from the problem's start to
-/// its goal. With `free_time`, the duration is optimized too, then resampled to dt.
+/// its goal. With `free_time`, the duration is optimized too, then resampled to dt. A guess that
+/// is empty, of the wrong dimensions or not finite gives a failed result (the start alone,
+/// `converged` false), never a panic.
 pub fn optimize(
     problem: &Problem,
     world: &CollisionWorld,
@@ -297,6 +365,26 @@ pub fn optimize(
     let deadline = clock + std::time::Duration::from_secs_f64(params.time_limit_s.max(0.0));
     let robot = problem.robot.as_ref();
     let (nx, nu) = (robot.nx(), robot.nu());
+    let finite = |v: &Vec<f64>, n: usize| v.len() == n && v.iter().all(|c| c.is_finite());
+    if states.len() != actions.len() + 1
+        || !states.iter().all(|x| finite(x, nx))
+        || !actions.iter().all(|u| finite(u, nu))
+    {
+        // Nothing to repair: the start alone, marked as failed.
+        return TrajoptResult {
+            states: vec![problem.start.clone()],
+            actions: Vec::new(),
+            converged: false,
+            iterations: 0,
+            max_violation: f64::INFINITY,
+            goal_error: robot.distance(&problem.start, &problem.goal),
+            time_scale: 1.0,
+            qp: QpStats {
+                total_s: clock.elapsed().as_secs_f64(),
+                ..QpStats::default()
+            },
+        };
+    }
     let mut x = unwrap(robot, states);
     // Pin the ends: the start exactly, the goal at the representative nearest the last state.
     let first = nearest_representative(robot, &problem.start, &x[..nx]);
@@ -318,7 +406,7 @@ pub fn optimize(
     if t.steps() > 0 {
         if free_time {
             t.s = params.initial_time_scale;
-            let (n, ok) = sqp(
+            let (n, ok) = phase(
                 problem,
                 world,
                 &mut t,
@@ -335,7 +423,7 @@ pub fn optimize(
             let goal = nearest_representative(robot, &problem.goal, &t.x[last..]);
             t.x[last..].copy_from_slice(&goal);
         }
-        let (n, ok) = sqp(
+        let (n, ok) = phase(
             problem,
             world,
             &mut t,
@@ -350,7 +438,15 @@ pub fn optimize(
     let (_, max_violation) = merit(problem, world, &t, params);
     let mut stats = workspace.stats;
     stats.total_s = clock.elapsed().as_secs_f64();
-    let actions: Vec<Vec<f64>> = (0..t.steps()).map(|k| t.action(k).to_vec()).collect();
+    // Controls clamped to their box: the augmented Lagrangian meets the bounds only to its
+    // tolerance, and the output (training data among others) must meet them exactly.
+    let (u_lb, u_ub) = robot.control_bounds();
+    let actions: Vec<Vec<f64>> = (0..t.steps())
+        .map(|k| {
+            let u = t.action(k).iter().zip(u_lb.iter().zip(u_ub));
+            u.map(|(v, (lo, hi))| v.clamp(*lo, *hi)).collect()
+        })
+        .collect();
     let mut states = Vec::with_capacity(actions.len() + 1);
     states.push(problem.start.clone());
     for u in &actions {

@@ -1,0 +1,136 @@
+//! The trajectory optimizer alone, on its corpus (`benches/corpus/<robot>.msgpack`, written by
+//! `dbtrain corpus`): every method on every entry, free final time as the planner calls it. Per
+//! robot and method: success (the output passes `check`), median and p90 time per call, median
+//! SQP iterations, the share of the time inside the QP solver, and the median cost ratio against
+//! the first method on the entries both solved. A failed call counts as failed, never dropped.
+//!
+//! Run with `cargo bench --bench trajopt [-- ROBOT... METHOD...]` (one thread, every method in
+//! the same run, so the ratios are side by side; names filter robots and methods).
+
+use std::time::Instant;
+
+use dbtrain::check::{CheckOptions, check_trajectory};
+use dbtrain::corpus::Corpus;
+use dbtrain::problem::Problem;
+use dbtrain::trajopt::{TrajoptMethod, TrajoptParams, optimize};
+
+#[path = "../tests/common/mod.rs"]
+mod common;
+
+/// What one call gave.
+struct Call {
+    solved: bool,
+    time_s: f64,
+    solver_s: f64,
+    iterations: usize,
+    cost: f64,
+}
+
+fn quantile(v: &[f64], q: f64) -> f64 {
+    dbtrain::stats::quantile(v, q).unwrap_or(f64::NAN)
+}
+
+fn main() {
+    let args: Vec<String> = std::env::args()
+        .skip(1)
+        .filter(|a| !a.starts_with('-'))
+        .collect();
+    let is_method = |a: &String| TrajoptMethod::ALL.iter().any(|m| m.name() == a);
+    let (method_filter, filter): (Vec<String>, Vec<String>) = args.into_iter().partition(is_method);
+    let methods: Vec<TrajoptMethod> = TrajoptMethod::ALL
+        .into_iter()
+        .filter(|m| method_filter.is_empty() || method_filter.iter().any(|f| f == m.name()))
+        .collect();
+    println!(
+        "| robot | method | entries | success | median time (s) | p90 time (s) | median iterations | solver share | median cost ratio vs {} |",
+        methods[0].name()
+    );
+    println!("|---|---|---|---|---|---|---|---|---|");
+    for robot in dbtrain::robot::robot_names() {
+        let path = common::repo(&format!("benches/corpus/{robot}.msgpack"));
+        if !path.exists() || !(filter.is_empty() || filter.iter().any(|f| f == robot)) {
+            continue;
+        }
+        let corpus = Corpus::load(&path).expect("a corpus written by dbtrain corpus");
+        let problems: Vec<Problem> = corpus
+            .entries
+            .iter()
+            .map(|e| Problem::from_yaml(&e.problem, &e.name).expect("a valid problem"))
+            .collect();
+        let mut first_costs: Vec<f64> = Vec::new();
+        for (m, method) in methods.iter().enumerate() {
+            let params = TrajoptParams {
+                method: *method,
+                time_limit_s: common::SAFETY_NET_S,
+                ..Default::default()
+            };
+            let calls: Vec<Call> = corpus
+                .entries
+                .iter()
+                .zip(&problems)
+                .map(|(entry, problem)| {
+                    let world = problem.world();
+                    let clock = Instant::now();
+                    let result = optimize(
+                        problem,
+                        &world,
+                        &entry.states,
+                        &entry.actions,
+                        true,
+                        &params,
+                    );
+                    let time_s = clock.elapsed().as_secs_f64();
+                    let report = check_trajectory(
+                        problem,
+                        &world,
+                        &result.states,
+                        &result.actions,
+                        &CheckOptions::default(),
+                    );
+                    Call {
+                        solved: report.feasible,
+                        time_s,
+                        solver_s: result.qp.solve_s,
+                        iterations: result.iterations,
+                        cost: if report.feasible {
+                            report.cost
+                        } else {
+                            f64::NAN
+                        },
+                    }
+                })
+                .collect();
+            let times: Vec<f64> = calls.iter().map(|c| c.time_s).collect();
+            let iterations: Vec<f64> = calls.iter().map(|c| c.iterations as f64).collect();
+            let solver: f64 = calls.iter().map(|c| c.solver_s).sum();
+            let costs: Vec<f64> = calls.iter().map(|c| c.cost).collect();
+            let ratio = if m == 0 {
+                first_costs = costs;
+                "1".to_string()
+            } else {
+                let ratios: Vec<f64> = costs
+                    .iter()
+                    .zip(&first_costs)
+                    .filter(|(a, b)| a.is_finite() && b.is_finite())
+                    .map(|(a, b)| a / b)
+                    .collect();
+                format!(
+                    "{:.3} ({} both solved)",
+                    quantile(&ratios, 0.5),
+                    ratios.len()
+                )
+            };
+            println!(
+                "| {robot} | {} | {} | {}/{} | {:.3} | {:.3} | {:.0} | {:.0} % | {ratio} |",
+                method.name(),
+                calls.len(),
+                calls.iter().filter(|c| c.solved).count(),
+                calls.len(),
+                quantile(&times, 0.5),
+                quantile(&times, 0.9),
+                quantile(&iterations, 0.5),
+                100.0 * solver / times.iter().sum::<f64>(),
+            );
+        }
+    }
+}

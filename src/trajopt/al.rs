@@ -1,0 +1,634 @@
+//! The augmented-Lagrangian method: multiple shooting (the states stay variables, so the search
+//! result's δ-jumps close gradually, as in FDDP), the dynamics as equalities and the bounds,
+//! the articulation limit and every footprint part's clearance as inequalities of a
+//! Powell–Hestenes–Rockafellar augmented Lagrangian (ALTRO's outer loop). Each inner step is a
+//! damped Gauss–Newton step whose normal equations are block-banded (a step couples only its
+//! neighbours) plus one dense row for the time scaling s: one banded Cholesky factorization,
+//! O(K·n³), instead of a general sparse QP.
+
+use std::time::Instant;
+
+use super::banded::BorderedBand;
+use super::{QpStats, Trajectory, TrajoptParams};
+use crate::problem::{CollisionWorld, Problem, SignedDistance};
+use crate::robot::{MAX_NU, MAX_NX, MAX_PARTS, Robot};
+
+/// First penalty weight μ on the constraints.
+const INITIAL_PENALTY: f64 = 1000.0;
+/// Largest change of the time scaling s in one step: a trust region on s alone.
+const MAX_TIME_SCALE_STEP: f64 = 0.05;
+/// μ never grows past this (the system stays well conditioned).
+const MAX_PENALTY: f64 = 1e8;
+/// μ grows by this factor when an outer iteration did not reduce the violation enough.
+const PENALTY_GROWTH: f64 = 10.0;
+/// Most Gauss–Newton steps between two multiplier updates.
+const INNER_STEPS: usize = 25;
+/// A Gauss–Newton step that lowers the merit by less than this share has settled.
+const SETTLED: f64 = 1e-5;
+/// Inequalities per state x₁..x_{K−1}: upper and lower bound per component, the articulation
+/// limit both ways, one clearance row per footprint part.
+const STATE_ROWS: usize = 2 * MAX_NX + 2 + MAX_PARTS;
+
+/// Where each unknown lives in the step vector: block k = (u_k, x_{k+1}) for k < K−1 and the
+/// last block u_{K−1} (x₀ and x_K are pinned to the start and goal), then s at the border.
+#[derive(Clone, Copy)]
+struct Layout {
+    nx: usize,
+    nu: usize,
+    steps: usize,
+}
+
+impl Layout {
+    fn block(&self) -> usize {
+        self.nx + self.nu
+    }
+    fn len(&self) -> usize {
+        (self.steps - 1) * self.block() + self.nu
+    }
+    fn u(&self, k: usize, j: usize) -> usize {
+        k * self.block() + j
+    }
+    /// x_k's component i; None for the pinned x₀ and x_K.
+    fn x(&self, k: usize, i: usize) -> Option<usize> {
+        (k >= 1 && k < self.steps).then(|| (k - 1) * self.block() + self.nu + i)
+    }
+    /// Sub-diagonals of the normal matrix: a dynamics row couples x_k, u_k and x_{k+1}.
+    fn bandwidth(&self) -> usize {
+        2 * self.block() - 1
+    }
+}
+
+/// The multipliers and penalty of the augmented Lagrangian.
+struct Multipliers {
+    /// One per dynamics residual component, K·nx.
+    dynamics: Vec<f64>,
+    /// Controls' bounds, 2·nu per step, then STATE_ROWS per interior state, then s's bounds.
+    inequalities: Vec<f64>,
+    penalty: f64,
+}
+
+/// What one evaluation of the augmented Lagrangian found.
+struct Evaluation {
+    /// The augmented Lagrangian's value.
+    merit: f64,
+    /// Largest dynamics residual.
+    dynamics: f64,
+    /// Largest inequality violation (bounds, articulation, clearance below the margin).
+    inequality: f64,
+}
+
+/// Per-robot constants of the problem, gathered once per phase.
+struct Setup<'a> {
+    world: &'a CollisionWorld,
+    robot: &'a dyn Robot,
+    layout: Layout,
+    free_time: bool,
+    params: &'a TrajoptParams,
+    x_lb: [f64; MAX_NX],
+    x_ub: [f64; MAX_NX],
+}
+
+impl<'a> Setup<'a> {
+    /// The constants of a phase over `steps` steps.
+    fn new(
+        problem: &'a Problem,
+        world: &'a CollisionWorld,
+        params: &'a TrajoptParams,
+        free_time: bool,
+        steps: usize,
+    ) -> Self {
+        let robot = problem.robot.as_ref();
+        let (nx, nu) = (robot.nx(), robot.nu());
+        let (lb, ub) = robot.state_bounds();
+        let (mut x_lb, mut x_ub) = ([f64::NEG_INFINITY; MAX_NX], [f64::INFINITY; MAX_NX]);
+        for i in 0..nx {
+            (x_lb[i], x_ub[i]) = if i < 2 {
+                (problem.environment.min[i], problem.environment.max[i])
+            } else {
+                (lb[i], ub[i])
+            };
+        }
+        Setup {
+            world,
+            robot,
+            layout: Layout { nx, nu, steps },
+            free_time,
+            params,
+            x_lb,
+            x_ub,
+        }
+    }
+}
+
+/// Where the constraint walk gets each state's signed distances (MAX_PARTS per state x₁..): it
+/// computes and stores them when evaluating a trajectory, and reuses them when assembling the
+/// step at the same trajectory, which halves the collision queries.
+enum Distances<'d> {
+    Compute(&'d mut [SignedDistance]),
+    Stored(&'d [SignedDistance]),
+}
+
+/// Collects each inequality g ≤ 0 of the trajectory as (row, value, gradient entries), and the
+/// dynamics residuals with their Jacobians: the one place that defines the constraints, used
+/// both to evaluate the merit and to assemble the normal equations.
+trait Sink {
+    /// A dynamics residual component (row) with its derivatives: (unknown, coefficient) pairs
+    /// and ∂/∂s.
+    fn dynamics(&mut self, row: usize, value: f64, terms: &[(usize, f64)], ds: f64);
+    /// An inequality g ≤ 0 (row) with its derivatives, and ∂/∂s.
+    fn inequality(&mut self, row: usize, value: f64, terms: &[(usize, f64)], ds: f64);
+    /// Whether the sink needs derivatives (signed-distance gradients cost a query each).
+    fn wants_derivatives(&self) -> bool;
+}
+
+impl Setup<'_> {
+    /// Walks every constraint of `t` into `sink`.
+    fn constraints(&self, t: &Trajectory, sink: &mut dyn Sink, distances: Distances) {
+        let robot = self.robot;
+        let Layout { nx, nu, steps } = self.layout;
+        let dt = robot.dt();
+        let derivatives = sink.wants_derivatives();
+        let (mut f, mut fx, mut fu) = (
+            [0.0; MAX_NX],
+            [0.0; MAX_NX * MAX_NX],
+            [0.0; MAX_NX * MAX_NU],
+        );
+        let mut terms: Vec<(usize, f64)> = Vec::with_capacity(2 * MAX_NX + MAX_NU);
+        for k in 0..steps {
+            let (x, u) = (t.state(k), t.action(k));
+            robot.velocity(x, u, &mut f[..nx]);
+            if derivatives {
+                robot.velocity_jacobians(x, u, &mut fx[..nx * nx], &mut fu[..nx * nu]);
+            }
+            for i in 0..nx {
+                let value = t.x[(k + 1) * nx + i] - x[i] - t.s * dt * f[i];
+                terms.clear();
+                if derivatives {
+                    for j in 0..nx {
+                        if let Some(col) = self.layout.x(k, j) {
+                            let identity = if i == j { 1.0 } else { 0.0 };
+                            terms.push((col, -identity - t.s * dt * fx[i * nx + j]));
+                        }
+                    }
+                    for j in 0..nu {
+                        terms.push((self.layout.u(k, j), -t.s * dt * fu[i * nu + j]));
+                    }
+                    if let Some(col) = self.layout.x(k + 1, i) {
+                        terms.push((col, 1.0));
+                    }
+                }
+                sink.dynamics(k * nx + i, value, &terms, -dt * f[i]);
+            }
+        }
+        let (u_lb, u_ub) = robot.control_bounds();
+        for k in 0..steps {
+            for j in 0..nu {
+                let (v, col) = (t.u[k * nu + j], self.layout.u(k, j));
+                let row = k * 2 * nu + 2 * j;
+                sink.inequality(row, v - u_ub[j], &[(col, 1.0)], 0.0);
+                sink.inequality(row + 1, u_lb[j] - v, &[(col, -1.0)], 0.0);
+            }
+        }
+        let base = steps * 2 * nu;
+        let mut distances = distances;
+        let mut grad = [0.0; MAX_NX];
+        for k in 1..steps {
+            let row = base + (k - 1) * STATE_ROWS;
+            let x = t.state(k);
+            let col = |i: usize| self.layout.x(k, i).unwrap_or(usize::MAX);
+            for (i, &xi) in x.iter().enumerate() {
+                if self.x_ub[i].is_finite() {
+                    sink.inequality(row + 2 * i, xi - self.x_ub[i], &[(col(i), 1.0)], 0.0);
+                }
+                if self.x_lb[i].is_finite() {
+                    sink.inequality(row + 2 * i + 1, self.x_lb[i] - xi, &[(col(i), -1.0)], 0.0);
+                }
+            }
+            if let Some(limit) = robot.articulation_limit() {
+                let d = x[2] - x[3];
+                let r = row + 2 * MAX_NX;
+                sink.inequality(r, d - limit, &[(col(2), 1.0), (col(3), -1.0)], 0.0);
+                sink.inequality(r + 1, -d - limit, &[(col(2), -1.0), (col(3), 1.0)], 0.0);
+            }
+            let parts = (k - 1) * MAX_PARTS..k * MAX_PARTS;
+            let sds = match &mut distances {
+                Distances::Compute(store) => {
+                    let cutoff = self.params.collision_activation;
+                    let sds = &mut store[parts];
+                    self.world
+                        .part_signed_distances_within(robot, x, cutoff, sds);
+                    &store[(k - 1) * MAX_PARTS..k * MAX_PARTS]
+                }
+                Distances::Stored(stored) => &stored[parts],
+            };
+            for (p, sd) in sds[..robot.num_parts()].iter().enumerate() {
+                let value = self.params.collision_margin - sd.distance;
+                terms.clear();
+                if derivatives && sd.obstacle.is_some() {
+                    self.world.signed_distance_gradient(robot, x, sd, &mut grad);
+                    terms.extend((0..nx).map(|i| (col(i), -grad[i])));
+                }
+                sink.inequality(row + 2 * MAX_NX + 2 + p, value, &terms, 0.0);
+            }
+        }
+        if self.free_time {
+            let row = base + (steps - 1) * STATE_ROWS;
+            let (lo, hi) = self.params.time_scale_bounds;
+            sink.inequality(row, t.s - hi, &[], 1.0);
+            sink.inequality(row + 1, lo - t.s, &[], -1.0);
+        }
+    }
+
+    fn inequality_rows(&self) -> usize {
+        self.layout.steps * 2 * self.layout.nu + (self.layout.steps - 1) * STATE_ROWS + 2
+    }
+
+    /// The objective: the duration (free time) and the control effort.
+    fn objective(&self, t: &Trajectory) -> f64 {
+        let duration = t.s * self.layout.steps as f64 * self.robot.dt();
+        self.params.time_weight * duration
+            + self.params.control_weight * t.u.iter().map(|v| v * v).sum::<f64>()
+    }
+
+    /// The augmented Lagrangian at `t` and its largest violations.
+    fn evaluate(
+        &self,
+        t: &Trajectory,
+        m: &Multipliers,
+        distances: &mut Vec<SignedDistance>,
+    ) -> Evaluation {
+        struct Value<'m> {
+            m: &'m Multipliers,
+            merit: f64,
+            dynamics: f64,
+            inequality: f64,
+        }
+        impl Sink for Value<'_> {
+            fn dynamics(&mut self, row: usize, c: f64, _: &[(usize, f64)], _: f64) {
+                self.merit += self.m.dynamics[row] * c + 0.5 * self.m.penalty * c * c;
+                self.dynamics = self.dynamics.max(c.abs());
+            }
+            fn inequality(&mut self, row: usize, g: f64, _: &[(usize, f64)], _: f64) {
+                let (nu, mu) = (self.m.inequalities[row], self.m.penalty);
+                let shifted = (nu + mu * g).max(0.0);
+                self.merit += (shifted * shifted - nu * nu) / (2.0 * mu);
+                self.inequality = self.inequality.max(g);
+            }
+            fn wants_derivatives(&self) -> bool {
+                false
+            }
+        }
+        let mut value = Value {
+            m,
+            merit: self.objective(t),
+            dynamics: 0.0,
+            inequality: 0.0,
+        };
+        distances.resize(self.layout.steps * MAX_PARTS, SignedDistance::NONE);
+        self.constraints(t, &mut value, Distances::Compute(distances));
+        Evaluation {
+            merit: value.merit,
+            dynamics: value.dynamics,
+            inequality: value.inequality,
+        }
+    }
+
+    /// Assembles the Gauss–Newton normal equations of the augmented Lagrangian at `t` into
+    /// `system`: the matrix and the negative gradient.
+    fn assemble(
+        &self,
+        t: &Trajectory,
+        m: &Multipliers,
+        distances: &[SignedDistance],
+        system: &mut BorderedBand,
+    ) {
+        struct Normal<'a> {
+            m: &'a Multipliers,
+            system: &'a mut BorderedBand,
+            free_time: bool,
+        }
+        impl Normal<'_> {
+            /// Adds weight·∇r∇rᵀ to the matrix and −multiplier·∇r to the right-hand side.
+            fn add(&mut self, terms: &[(usize, f64)], ds: f64, weight: f64, multiplier: f64) {
+                for &(i, a) in terms {
+                    if i == usize::MAX {
+                        continue;
+                    }
+                    self.system.rhs[i] -= multiplier * a;
+                    for &(j, b) in terms {
+                        if j != usize::MAX && j <= i {
+                            self.system.add(i, j, weight * a * b);
+                        }
+                    }
+                    if self.free_time {
+                        self.system.add_border(i, weight * a * ds);
+                    }
+                }
+                if self.free_time {
+                    self.system.rhs_border -= multiplier * ds;
+                    self.system.add_corner(weight * ds * ds);
+                }
+            }
+        }
+        impl Sink for Normal<'_> {
+            fn dynamics(&mut self, row: usize, c: f64, terms: &[(usize, f64)], ds: f64) {
+                let mu = self.m.penalty;
+                self.add(terms, ds, mu, self.m.dynamics[row] + mu * c);
+            }
+            fn inequality(&mut self, row: usize, g: f64, terms: &[(usize, f64)], ds: f64) {
+                let mu = self.m.penalty;
+                let shifted = self.m.inequalities[row] + mu * g;
+                if shifted > 0.0 {
+                    self.add(terms, ds, mu, shifted);
+                }
+            }
+            fn wants_derivatives(&self) -> bool {
+                true
+            }
+        }
+        system.clear();
+        let Layout { nu, steps, .. } = self.layout;
+        let weight = self.params.control_weight;
+        for k in 0..steps {
+            for j in 0..nu {
+                let col = self.layout.u(k, j);
+                system.add(col, col, 2.0 * weight);
+                system.rhs[col] -= 2.0 * weight * t.u[k * nu + j];
+            }
+        }
+        if self.free_time {
+            system.rhs_border -= self.params.time_weight * steps as f64 * self.robot.dt();
+        }
+        let mut normal = Normal {
+            m,
+            system,
+            free_time: self.free_time,
+        };
+        self.constraints(t, &mut normal, Distances::Stored(distances));
+    }
+
+    /// `t` moved by `alpha` times the step in `system`'s solution.
+    fn moved(&self, t: &Trajectory, system: &BorderedBand, alpha: f64) -> Trajectory {
+        let Layout { nx, nu, steps } = self.layout;
+        let mut next = t.clone();
+        for k in 0..steps {
+            for j in 0..nu {
+                next.u[k * nu + j] += alpha * system.rhs[self.layout.u(k, j)];
+            }
+            for i in 0..nx {
+                if let Some(col) = self.layout.x(k, i) {
+                    next.x[k * nx + i] += alpha * system.rhs[col];
+                }
+            }
+        }
+        if self.free_time {
+            let (lo, hi) = self.params.time_scale_bounds;
+            next.s = (t.s + alpha * system.rhs_border).clamp(0.5 * lo, 2.0 * hi);
+        }
+        next
+    }
+}
+
+/// One phase of the augmented-Lagrangian method from `t` (free or fixed time): the Gauss–Newton
+/// steps used and whether the violations ended below the phase's tolerance.
+pub(super) fn solve(
+    problem: &Problem,
+    world: &CollisionWorld,
+    t: &mut Trajectory,
+    free_time: bool,
+    params: &TrajoptParams,
+    deadline: Instant,
+    stats: &mut QpStats,
+) -> (usize, bool) {
+    let setup = Setup::new(problem, world, params, free_time, t.steps());
+    let (layout, nx) = (setup.layout, setup.layout.nx);
+    let tolerance = if free_time {
+        params.free_time_tolerance
+    } else {
+        params.tolerance
+    };
+    let mut m = Multipliers {
+        dynamics: vec![0.0; layout.steps * nx],
+        inequalities: vec![0.0; setup.inequality_rows()],
+        penalty: INITIAL_PENALTY,
+    };
+    let mut system = BorderedBand::new(layout.len(), layout.bandwidth(), free_time);
+    // The signed distances of `t`'s states (from its last evaluation) and of a candidate's.
+    let (mut distances, mut candidate_distances) = (Vec::new(), Vec::new());
+    let mut current = setup.evaluate(t, &m, &mut distances);
+    let mut damping = 1e-6;
+    let mut steps = 0;
+    let violation = |e: &Evaluation| e.dynamics.max(e.inequality);
+    let mut last_violation = violation(&current);
+    while steps < params.max_newton_steps && Instant::now() < deadline {
+        // Inner loop: damped Gauss–Newton on the augmented Lagrangian with fixed multipliers,
+        // until the merit settles (then the iterate is near a minimizer, not only feasible).
+        let mut settled = false;
+        for _ in 0..INNER_STEPS {
+            if steps >= params.max_newton_steps {
+                break;
+            }
+            steps += 1;
+            setup.assemble(t, &m, &distances, &mut system);
+            let gradient_norm = system
+                .rhs
+                .iter()
+                .fold(system.rhs_border.abs() * f64::from(free_time), |a, v| {
+                    a.max(v.abs())
+                });
+            for i in 0..layout.len() {
+                system.add(i, i, damping * (1.0 + system.diagonal(i)));
+            }
+            if free_time {
+                system.add_corner(damping * (1.0 + system.corner()));
+            }
+            let rhs = (system.rhs.clone(), system.rhs_border);
+            let clock = Instant::now();
+            let solved = system.solve();
+            stats.solves += 1;
+            stats.solve_s += clock.elapsed().as_secs_f64();
+            if !solved {
+                damping = (damping * 100.0).min(1e6);
+                continue;
+            }
+            // Directional derivative of the merit along the step: −rhsᵀ·step.
+            let slope = -(rhs
+                .0
+                .iter()
+                .zip(&system.rhs)
+                .map(|(a, b)| a * b)
+                .sum::<f64>()
+                + rhs.1 * system.rhs_border * f64::from(free_time));
+            // A trust region on s alone: a full step would trade the dynamics residuals of the
+            // whole trajectory against the duration in one jump, into a longer local minimum.
+            let mut alpha: f64 = if free_time {
+                (MAX_TIME_SCALE_STEP / system.rhs_border.abs().max(1e-300)).min(1.0)
+            } else {
+                1.0
+            };
+            let first_alpha = alpha;
+            let mut accepted = None;
+            for _ in 0..10 {
+                let candidate = setup.moved(t, &system, alpha);
+                let e = setup.evaluate(&candidate, &m, &mut candidate_distances);
+                if e.merit <= current.merit + 1e-4 * alpha * slope {
+                    accepted = Some((candidate, e));
+                    break;
+                }
+                alpha *= 0.5;
+            }
+            let Some((candidate, e)) = accepted else {
+                damping = (damping * 10.0).min(1e6);
+                if gradient_norm <= 1e-9 {
+                    settled = true;
+                    break;
+                }
+                continue;
+            };
+            let decrease = current.merit - e.merit;
+            *t = candidate;
+            current = e;
+            std::mem::swap(&mut distances, &mut candidate_distances);
+            damping = if alpha == first_alpha {
+                (damping / 10.0).max(1e-9)
+            } else {
+                damping
+            };
+            if decrease <= SETTLED * current.merit.abs().max(1.0) {
+                settled = true;
+                break;
+            }
+        }
+        let v = violation(&current);
+        if v <= tolerance && settled {
+            return (steps, true);
+        }
+        // Outer update: first-order multiplier estimates; a larger penalty where progress stalled.
+        update_multipliers(&setup, t, &distances, &mut m);
+        if v > 0.25 * last_violation {
+            m.penalty = (m.penalty * PENALTY_GROWTH).min(MAX_PENALTY);
+        }
+        last_violation = v;
+        current = setup.evaluate(t, &m, &mut distances);
+    }
+    (steps, violation(&current) <= tolerance)
+}
+
+/// λ ← λ + μ·c, ν ← max(0, ν + μ·g).
+fn update_multipliers(
+    setup: &Setup,
+    t: &Trajectory,
+    distances: &[SignedDistance],
+    m: &mut Multipliers,
+) {
+    struct Update<'a> {
+        m: &'a mut Multipliers,
+    }
+    impl Sink for Update<'_> {
+        fn dynamics(&mut self, row: usize, c: f64, _: &[(usize, f64)], _: f64) {
+            self.m.dynamics[row] += self.m.penalty * c;
+        }
+        fn inequality(&mut self, row: usize, g: f64, _: &[(usize, f64)], _: f64) {
+            let nu = &mut self.m.inequalities[row];
+            *nu = (*nu + self.m.penalty * g).max(0.0);
+        }
+        fn wants_derivatives(&self) -> bool {
+            false
+        }
+    }
+    setup.constraints(t, &mut Update { m }, Distances::Stored(distances));
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The normal equations' right-hand side is −∇ of the augmented Lagrangian: checked against
+    /// central differences of the merit, per robot, near an obstacle, with active multipliers.
+    #[test]
+    fn the_assembled_gradient_matches_central_differences() {
+        for name in crate::robot::robot_names() {
+            let robot = crate::robot::robot_by_name(name).unwrap();
+            let (nx, nu) = (robot.nx(), robot.nu());
+            let zeros = |n: usize| vec!["0"; n].join(", ");
+            let text = format!(
+                "environment:\n  min: [0, 0]\n  max: [6, 6]\n  obstacles:\n    - {{type: box, center: [2.0, 1.45], size: [0.6, 0.4]}}\nrobots:\n  - {{type: {name}, start: [1, 1, {}], goal: [3, 1, {}]}}\n",
+                zeros(nx - 2),
+                zeros(nx - 2)
+            );
+            let problem = Problem::from_yaml(&text, "gradient.yaml").unwrap();
+            let world = problem.world();
+            let steps = 12;
+            let mut t = Trajectory {
+                nx,
+                nu,
+                x: Vec::new(),
+                u: Vec::new(),
+                s: 0.9,
+            };
+            for k in 0..=steps {
+                let mut x = vec![0.0; nx];
+                x[0] = 1.0 + 0.17 * k as f64;
+                x[1] = 1.0 + 0.02 * (k as f64).sin();
+                for (i, v) in x.iter_mut().enumerate().skip(2) {
+                    *v = 0.05 * ((k + i) as f64).cos();
+                }
+                t.x.extend(x);
+            }
+            for k in 0..steps {
+                t.u.extend((0..nu).map(|j| 0.3 * ((k * 3 + j) as f64).sin()));
+            }
+            let params = TrajoptParams {
+                collision_activation: 10.0,
+                ..Default::default()
+            };
+            let setup = Setup::new(&problem, &world, &params, true, steps);
+            let rows = setup.inequality_rows();
+            let m = Multipliers {
+                dynamics: (0..steps * nx).map(|i| (i as f64 * 0.7).sin()).collect(),
+                inequalities: (0..rows).map(|i| 0.1 * (i % 3) as f64).collect(),
+                penalty: 10.0,
+            };
+            let mut system = BorderedBand::new(setup.layout.len(), setup.layout.bandwidth(), true);
+            let mut distances = Vec::new();
+            setup.evaluate(&t, &m, &mut distances);
+            setup.assemble(&t, &m, &distances, &mut system);
+            let merit = |t: &Trajectory| setup.evaluate(t, &m, &mut Vec::new()).merit;
+            let h = 1e-6;
+            let mut checked = 0;
+            let mut check = |analytic: f64, plus: Trajectory, minus: Trajectory, what: String| {
+                let numeric = (merit(&plus) - merit(&minus)) / (2.0 * h);
+                let scale = 1.0 + numeric.abs();
+                assert!(
+                    (-analytic - numeric).abs() <= 1e-4 * scale,
+                    "{name} {what}: analytic {} numeric {numeric}",
+                    -analytic
+                );
+                checked += 1;
+            };
+            for k in 0..steps {
+                for j in 0..nu {
+                    let (mut plus, mut minus) = (t.clone(), t.clone());
+                    plus.u[k * nu + j] += h;
+                    minus.u[k * nu + j] -= h;
+                    let analytic = system.rhs[setup.layout.u(k, j)];
+                    check(analytic, plus, minus, format!("u[{k}][{j}]"));
+                }
+                for i in 0..nx {
+                    let Some(col) = setup.layout.x(k, i) else {
+                        continue;
+                    };
+                    let (mut plus, mut minus) = (t.clone(), t.clone());
+                    plus.x[k * nx + i] += h;
+                    minus.x[k * nx + i] -= h;
+                    check(system.rhs[col], plus, minus, format!("x[{k}][{i}]"));
+                }
+            }
+            let (mut plus, mut minus) = (t.clone(), t.clone());
+            plus.s += h;
+            minus.s -= h;
+            check(system.rhs_border, plus, minus, "s".to_string());
+            assert!(checked > steps * nu);
+        }
+    }
+}
