@@ -402,11 +402,7 @@ pub(super) fn solve(
 ) -> (usize, bool) {
     let setup = Setup::new(problem, world, params, free_time, t.steps());
     let (layout, nx) = (setup.layout, setup.layout.nx);
-    let tolerance = if free_time {
-        params.free_time_tolerance
-    } else {
-        params.tolerance
-    };
+    let tolerance = params.phase_tolerance(free_time);
     let mut m = Multipliers {
         dynamics: vec![0.0; layout.steps * nx],
         inequalities: vec![0.0; setup.inequality_rows()],

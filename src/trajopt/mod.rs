@@ -1,13 +1,15 @@
 //! Trajectory optimization: repairs a δ-discontinuous search result into a trajectory that follows
 //! the Euler dynamics, starts at the start, ends at the goal and keeps every footprint part clear.
 //!
-//! Sequential quadratic programming on Clarabel (DESIGN.md, "Trajectory optimization"): variables
-//! x₀..x_K, u₀..u_{K−1} and a time scaling s (dt' = s·dt); each iteration linearizes the dynamics
-//! and the signed distances around the current trajectory and solves a QP with a trust region, the
-//! dynamics and collision constraints made elastic by ℓ1-penalized slacks (so every QP is feasible);
-//! a step is kept when it lowers the ℓ1 merit function, otherwise the trust region shrinks. With
-//! free time, the result is resampled to dt and optimized again with s = 1, so the output is plain
-//! Euler at the robot's dt. Angles are optimized unwrapped (continuous) and wrapped at the end.
+//! Two methods solve the same problem over x₀..x_K, u₀..u_{K−1} and a time scaling s (dt' = s·dt):
+//! the augmented Lagrangian on banded normal equations (`al`, the default: one banded Cholesky
+//! factorization per Gauss–Newton step, O(K·n³)), and sequential quadratic programming on Clarabel
+//! (DESIGN.md, "Trajectory optimization"; `qp`): each iteration linearizes the dynamics and the
+//! signed distances around the current trajectory and solves a QP with a trust region, the
+//! dynamics and collision constraints made elastic by ℓ1-penalized slacks, keeping a step when it
+//! lowers the ℓ1 merit. With free time, the result is resampled to dt and optimized again with
+//! s = 1, so the output is plain Euler at the robot's dt. Angles are optimized unwrapped
+//! (continuous) and wrapped at the end.
 
 mod al;
 mod banded;
@@ -107,6 +109,18 @@ impl Default for TrajoptParams {
             tolerance: 1e-5,
             free_time_tolerance: 1e-3,
             time_limit_s: 5.0,
+        }
+    }
+}
+
+impl TrajoptParams {
+    /// The violation tolerance of a phase: the free-time phase only has to get close, since the
+    /// fixed-time phase that follows (after resampling) makes the dynamics exact.
+    pub fn phase_tolerance(&self, free_time: bool) -> f64 {
+        if free_time {
+            self.free_time_tolerance
+        } else {
+            self.tolerance
         }
     }
 }
@@ -237,13 +251,7 @@ fn sqp(
     deadline: Instant,
     workspace: &mut qp::QpWorkspace,
 ) -> (usize, bool) {
-    // The free-time phase only has to get close: the fixed-time phase that follows (after
-    // resampling) makes the dynamics exact.
-    let tolerance = if free_time {
-        params.free_time_tolerance
-    } else {
-        params.tolerance
-    };
+    let tolerance = params.phase_tolerance(free_time);
     let mut radius = params.trust_region;
     let (mut current, _) = merit(problem, world, t, params);
     let mut iterations = 0;
