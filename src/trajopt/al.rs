@@ -409,6 +409,7 @@ pub(super) fn solve(
         penalty: INITIAL_PENALTY,
     };
     let mut system = BorderedBand::new(layout.len(), layout.bandwidth(), free_time);
+    let mut gradient = Vec::with_capacity(layout.len());
     // The signed distances of `t`'s states (from its last evaluation) and of a candidate's.
     let (mut distances, mut candidate_distances) = (Vec::new(), Vec::new());
     let mut current = setup.evaluate(t, &m, &mut distances);
@@ -438,7 +439,9 @@ pub(super) fn solve(
             if free_time {
                 system.add_corner(damping * (1.0 + system.corner()));
             }
-            let rhs = (system.rhs.clone(), system.rhs_border);
+            // The gradient, kept for the slope: solving overwrites it with the step.
+            gradient.clone_from(&system.rhs);
+            let gradient_border = system.rhs_border;
             let clock = Instant::now();
             let solved = system.solve();
             stats.solves += 1;
@@ -448,13 +451,12 @@ pub(super) fn solve(
                 continue;
             }
             // Directional derivative of the merit along the step: −rhsᵀ·step.
-            let slope = -(rhs
-                .0
+            let slope = -(gradient
                 .iter()
                 .zip(&system.rhs)
                 .map(|(a, b)| a * b)
                 .sum::<f64>()
-                + rhs.1 * system.rhs_border * f64::from(free_time));
+                + gradient_border * system.rhs_border * f64::from(free_time));
             // A trust region on s alone: a full step would trade the dynamics residuals of the
             // whole trajectory against the duration in one jump, into a longer local minimum.
             let mut alpha: f64 = if free_time {
