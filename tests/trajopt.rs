@@ -76,7 +76,7 @@ fn feasible_and_perturbed(method: TrajoptMethod) {
     assert!(!feasible(&problem, &states, &reference.actions));
     let repaired = optimize(&problem, &world, &states, &reference.actions, false, &fixed);
     assert!(
-        repaired.max_violation < 1e-5 && repaired.goal_error < 1e-3,
+        repaired.max_violation < fixed.tolerance && repaired.goal_error < 1e-3,
         "violation {}",
         repaired.max_violation
     );

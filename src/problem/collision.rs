@@ -1,14 +1,16 @@
 //! The collision world: box obstacles in a uniform grid, queried with parry2d for a boolean
-//! overlap test and for the signed distance (with the closest-point normal) of a robot's footprint.
+//! overlap test, and for the signed distance (with the closest-point normal) of a robot's
+//! footprint in closed form (`box_distance`, checked against parry's GJK/EPA in its tests).
 //!
 //! The grid keeps the cost of a query proportional to the obstacles near the robot rather than to
-//! all obstacles; parry types stay inside this file.
+//! all obstacles; parry types stay inside this file and `box_distance`'s tests.
 
 use parry2d_f64::math::{Pose, Vector};
 use parry2d_f64::query;
 use parry2d_f64::shape::Cuboid;
 
 use super::Obstacle;
+use super::box_distance::box_contact;
 use crate::robot::{BoxPart, MAX_NX, MAX_PARTS, Robot};
 
 /// The signed distance between a robot footprint and the nearest obstacle.
@@ -322,11 +324,16 @@ impl CollisionWorld {
         cutoff: f64,
     ) -> SignedDistance {
         let mut best = SignedDistance::NONE;
-        if self.obstacles.is_empty() {
+        // The part lies within its circumscribed circle: a clearance beyond that circle plus
+        // the cutoff leaves nothing to find.
+        let [hx, hy] = part.half_extents;
+        if self.obstacles.is_empty()
+            || self.clearance.lower_bound(part.center) - hx.hypot(hy) > cutoff
+        {
             return best;
         }
-        let (pose, cuboid) = part_shape(part);
         let aabb = part_aabb(part);
+        let sin_cos = part.angle.sin_cos();
         // The reach at which the window holds the whole grid, so that every obstacle is seen.
         let grid_hi = [
             self.origin[0] + self.dims[0] as f64 * self.cell,
@@ -340,7 +347,12 @@ impl CollisionWorld {
         ]
         .into_iter()
         .fold(0.0, f64::max);
-        let mut reach = self.cell.min(cutoff);
+        // A finite cutoff is searched in one window; the exact search widens from one cell.
+        let mut reach = if cutoff.is_finite() {
+            cutoff
+        } else {
+            self.cell
+        };
         loop {
             let everything = reach >= cover;
             let last = everything || reach >= cutoff;
@@ -352,17 +364,22 @@ impl CollisionWorld {
                 aabb[3] + reach,
             ];
             self.for_each_near(&window, |i| {
-                let o = &self.obstacles[i];
-                let relative = pose.inv_mul(&o.pose);
-                if let Some(mut c) = query::details::contact_support_map_support_map(
-                    &relative, &cuboid, &o.cuboid, prediction,
-                ) && c.dist < best.distance
+                let o = &self.obstacles[i].aabb;
+                let obstacle_center = [0.5 * (o[0] + o[2]), 0.5 * (o[1] + o[3])];
+                let obstacle_half = [0.5 * (o[2] - o[0]), 0.5 * (o[3] - o[1])];
+                if let Some(c) = box_contact(
+                    part.center,
+                    sin_cos,
+                    part.half_extents,
+                    obstacle_center,
+                    obstacle_half,
+                    prediction,
+                ) && c.distance < best.distance
                 {
-                    c.transform_by_mut(&pose, &o.pose);
                     best = SignedDistance {
-                        distance: c.dist,
-                        normal: [c.normal1.x, c.normal1.y],
-                        point: [c.point1.x, c.point1.y],
+                        distance: c.distance,
+                        normal: c.normal,
+                        point: c.point,
                         part: part_index,
                         obstacle: Some(i),
                     };

@@ -1,6 +1,7 @@
 //! Problems (dynobench YAML): the environment, the robot with its start and goal, validation, and
 //! the collision world built from the obstacles.
 
+mod box_distance;
 mod collision;
 mod instances;
 mod solution;

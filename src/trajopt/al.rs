@@ -14,7 +14,7 @@ use crate::problem::{CollisionWorld, Problem, SignedDistance};
 use crate::robot::{MAX_NU, MAX_NX, MAX_PARTS, Robot};
 
 /// First penalty weight μ on the constraints.
-const INITIAL_PENALTY: f64 = 1000.0;
+const INITIAL_PENALTY: f64 = 1e4;
 /// Largest change of the time scaling s in one step: a trust region on s alone.
 const MAX_TIME_SCALE_STEP: f64 = 0.05;
 /// μ never grows past this (the system stays well conditioned).
@@ -22,9 +22,9 @@ const MAX_PENALTY: f64 = 1e8;
 /// μ grows by this factor when an outer iteration did not reduce the violation enough.
 const PENALTY_GROWTH: f64 = 10.0;
 /// Most Gauss–Newton steps between two multiplier updates.
-const INNER_STEPS: usize = 25;
+const INNER_STEPS: usize = 15;
 /// A Gauss–Newton step that lowers the merit by less than this share has settled.
-const SETTLED: f64 = 1e-5;
+const SETTLED: f64 = 1e-4;
 /// Inequalities per state x₁..x_{K−1}: upper and lower bound per component, the articulation
 /// limit both ways, one clearance row per footprint part.
 const STATE_ROWS: usize = 2 * MAX_NX + 2 + MAX_PARTS;
@@ -52,9 +52,10 @@ impl Layout {
     fn x(&self, k: usize, i: usize) -> Option<usize> {
         (k >= 1 && k < self.steps).then(|| (k - 1) * self.block() + self.nu + i)
     }
-    /// Sub-diagonals of the normal matrix: a dynamics row couples x_k, u_k and x_{k+1}.
+    /// Sub-diagonals of the normal matrix: a dynamics row couples x_k (the tail of block k−1)
+    /// with block k = (u_k, x_{k+1}), whose last entry is block + nx − 1 after x_k's first.
     fn bandwidth(&self) -> usize {
-        2 * self.block() - 1
+        self.block() + self.nx - 1
     }
 }
 
@@ -443,7 +444,7 @@ pub(super) fn solve(
             gradient.clone_from(&system.rhs);
             let gradient_border = system.rhs_border;
             let clock = Instant::now();
-            let solved = system.solve();
+            let solved = system.solve(MAX_TIME_SCALE_STEP);
             stats.solves += 1;
             stats.solve_s += clock.elapsed().as_secs_f64();
             if !solved {
@@ -457,14 +458,7 @@ pub(super) fn solve(
                 .map(|(a, b)| a * b)
                 .sum::<f64>()
                 + gradient_border * system.rhs_border * f64::from(free_time));
-            // A trust region on s alone: a full step would trade the dynamics residuals of the
-            // whole trajectory against the duration in one jump, into a longer local minimum.
-            let mut alpha: f64 = if free_time {
-                (MAX_TIME_SCALE_STEP / system.rhs_border.abs().max(1e-300)).min(1.0)
-            } else {
-                1.0
-            };
-            let first_alpha = alpha;
+            let mut alpha: f64 = 1.0;
             let mut accepted = None;
             for _ in 0..10 {
                 let candidate = setup.moved(t, &system, alpha);
@@ -487,7 +481,7 @@ pub(super) fn solve(
             *t = candidate;
             current = e;
             std::mem::swap(&mut distances, &mut candidate_distances);
-            damping = if alpha == first_alpha {
+            damping = if alpha == 1.0 {
                 (damping / 10.0).max(1e-9)
             } else {
                 damping

@@ -70,8 +70,10 @@ impl BorderedBand {
     }
 
     /// Factors the matrix in place and overwrites the right-hand sides with the solution;
-    /// false when the matrix is not numerically positive definite.
-    pub(super) fn solve(&mut self) -> bool {
+    /// false when the matrix is not numerically positive definite. The border unknown's step
+    /// is held to |s| ≤ `border_limit` by adding to the corner just enough (a trust region on s
+    /// alone: the banded unknowns still take their best step given s's).
+    pub(super) fn solve(&mut self, border_limit: f64) -> bool {
         let (n, w) = (self.n, self.bandwidth + 1);
         // Cholesky B = L Lᵀ, L stored over B's band.
         for i in 0..n {
@@ -103,7 +105,8 @@ impl BorderedBand {
                 self.rhs = y;
                 return false;
             }
-            let s = (self.rhs_border - h.iter().zip(&y).map(|(a, b)| a * b).sum::<f64>()) / schur;
+            let reduced = self.rhs_border - h.iter().zip(&y).map(|(a, b)| a * b).sum::<f64>();
+            let s = reduced / schur.max(reduced.abs() / border_limit);
             for (yi, zi) in y.iter_mut().zip(&z) {
                 *yi -= zi * s;
             }
@@ -183,7 +186,7 @@ mod tests {
         let rhs: Vec<f64> = (0..=n).map(|_| next()).collect();
         system.rhs.copy_from_slice(&rhs[..n]);
         system.rhs_border = rhs[n];
-        assert!(system.solve());
+        assert!(system.solve(f64::INFINITY));
         let want = dense
             .cholesky()
             .expect("SPD")
@@ -200,6 +203,6 @@ mod tests {
         system.add(0, 0, 1.0);
         system.add(1, 0, 2.0);
         system.add(1, 1, 1.0);
-        assert!(!system.solve());
+        assert!(!system.solve(f64::INFINITY));
     }
 }

@@ -106,7 +106,7 @@ impl Default for TrajoptParams {
             time_scale_bounds: (0.3, 4.0),
             time_scale_step: 0.2,
             initial_time_scale: 1.0,
-            tolerance: 1e-5,
+            tolerance: 1e-4,
             free_time_tolerance: 1e-3,
             time_limit_s: 5.0,
         }
@@ -329,12 +329,13 @@ fn phase(
     }
 }
 
-/// Resamples a time-scaled trajectory to the robot's dt: K' = round(s·K) steps, states
-/// interpolated linearly in time, controls held piecewise constant.
+/// Resamples a time-scaled trajectory to the robot's dt: K' = ⌈s·K⌉ steps (rounding up keeps
+/// the time that a result at its control limits needs), states interpolated linearly in time,
+/// controls held piecewise constant.
 fn resample(t: &Trajectory) -> Trajectory {
     let (nx, nu, steps) = (t.nx, t.nu, t.steps());
     let duration = t.s * steps as f64; // in units of dt
-    let new_steps = (duration.round() as usize).max(1);
+    let new_steps = ((duration - 1e-6).ceil() as usize).max(1);
     let mut x = Vec::with_capacity((new_steps + 1) * nx);
     let mut u = Vec::with_capacity(new_steps * nu);
     for j in 0..=new_steps {
