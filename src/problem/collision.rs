@@ -25,6 +25,8 @@ pub struct SignedDistance {
     pub point: [f64; 2],
     /// Index of the robot part (0 = body, 1 = trailer) that attains the distance.
     pub part: usize,
+    /// The state component whose change rotates that part (its `BoxPart::angle_index`).
+    pub angle_index: usize,
     /// Index of the obstacle that attains the distance, if any.
     pub obstacle: Option<usize>,
 }
@@ -36,6 +38,7 @@ impl SignedDistance {
         normal: [0.0; 2],
         point: [0.0; 2],
         part: 0,
+        angle_index: 0,
         obstacle: None,
     };
 }
@@ -381,6 +384,7 @@ impl CollisionWorld {
                         normal: c.normal,
                         point: c.point,
                         part: part_index,
+                        angle_index: part.angle_index,
                         obstacle: Some(i),
                     };
                 }
@@ -452,13 +456,10 @@ impl CollisionWorld {
         if sd.obstacle.is_none() {
             return;
         }
-        let mut parts = [BoxPart::default(); MAX_PARTS];
-        robot.collision_parts(x, &mut parts[..robot.num_parts()]);
-        let part = &parts[sd.part];
         let [nx_, ny_] = sd.normal;
         grad[0] = -nx_;
         grad[1] = -ny_;
         let arm = [sd.point[0] - x[0], sd.point[1] - x[1]];
-        grad[part.angle_index] = -(nx_ * -arm[1] + ny_ * arm[0]);
+        grad[sd.angle_index] = -(nx_ * -arm[1] + ny_ * arm[0]);
     }
 }

@@ -14,7 +14,7 @@ use crate::problem::{CollisionWorld, Problem, SignedDistance};
 use crate::robot::{MAX_NU, MAX_NX, MAX_PARTS, Robot};
 
 /// First penalty weight μ on the constraints.
-const INITIAL_PENALTY: f64 = 1e4;
+const INITIAL_PENALTY: f64 = 1e3;
 /// Largest change of the time scaling s in one step: a trust region on s alone.
 const MAX_TIME_SCALE_STEP: f64 = 0.05;
 /// μ never grows past this (the system stays well conditioned).

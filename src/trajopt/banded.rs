@@ -79,10 +79,15 @@ impl BorderedBand {
         for i in 0..n {
             let first = i.saturating_sub(self.bandwidth);
             for j in first..=i {
-                let mut sum = self.band[i * w + (i - j)];
-                for k in first.max(j.saturating_sub(self.bandwidth))..j {
-                    sum -= self.band[i * w + (i - k)] * self.band[j * w + (j - k)];
-                }
+                // Σ_k L[i][k]·L[j][k] over the columns both rows hold, k = first..j: row r
+                // keeps L[r][k] at offset r − k, so both run backwards from offset (· − first).
+                let (row_i, row_j) = (&self.band[i * w..], &self.band[j * w..]);
+                let dot: f64 = row_i[i - j + 1..=i - first]
+                    .iter()
+                    .zip(&row_j[1..=j - first])
+                    .map(|(a, b)| a * b)
+                    .sum();
+                let sum = self.band[i * w + (i - j)] - dot;
                 if i == j {
                     if !(sum > 0.0 && sum.is_finite()) {
                         return false;
