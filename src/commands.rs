@@ -139,6 +139,8 @@ pub struct PlanArgs<'a> {
     pub config: Option<&'a Path>,
     /// A training run (`runs/<name>/`) whose diffusion models supply the primitives.
     pub model: Option<&'a Path>,
+    /// Overrides the run's network evaluations per sample.
+    pub sampling_steps: Option<usize>,
     /// Overrides the config's first-iteration primitive count.
     pub num_primitives: Option<usize>,
     /// Overrides the config's δ₀.
@@ -232,10 +234,16 @@ pub fn plan(args: &PlanArgs) -> anyhow::Result<bool> {
             if args.primitives.is_some() || args.search_only {
                 anyhow::bail!("--model: cannot be combined with --primitives or --search-only");
             }
-            let models = crate::diffusion::ModelSet::load(run, problem.robot.clone())?;
+            let mut models = crate::diffusion::ModelSet::load(run, problem.robot.clone())?;
+            if let Some(steps) = args.sampling_steps {
+                if steps < 2 {
+                    anyhow::bail!("--sampling-steps: must be at least 2, not {steps}");
+                }
+                models = models.with_sampling_steps(steps);
+            }
             let source = models.source(&problem, params.primitives, args.seed);
             eprintln!(
-                "sampled {} primitives from {} in {:.2} s (not counted in the planning time)",
+                "sampled {} primitives from {} in {:.2} s (before planning: a first solution takes this long more, end to end)",
                 source.len(),
                 run.display(),
                 source.inference_s

@@ -34,6 +34,10 @@ enum Command {
         /// problem before the loop starts (instead of --primitives).
         #[arg(long, value_name = "RUN")]
         model: Option<PathBuf>,
+        /// With --model: network evaluations per sample (strided over each model's T, at least
+        /// 2); default: the run's [sampling] steps, else all T.
+        #[arg(long, value_name = "S", requires = "model")]
+        sampling_steps: Option<usize>,
         /// Primitives in the first iteration, n₀ (overrides the config).
         #[arg(long, value_name = "N")]
         num_primitives: Option<usize>,
@@ -275,6 +279,7 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
             primitives,
             config,
             model,
+            sampling_steps,
             num_primitives,
             search_only,
             delta,
@@ -291,6 +296,7 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
                 primitives: primitives.as_deref(),
                 config: config.as_deref(),
                 model: model.as_deref(),
+                sampling_steps,
                 num_primitives,
                 delta,
                 time_limit_s: time_limit,

@@ -22,6 +22,12 @@ use crate::trajopt::{TrajoptMethod, TrajoptParams, optimize};
 pub trait PrimitiveSource {
     /// The primitives to search with in iteration `iteration`: at most `count` of them.
     fn primitives(&mut self, iteration: usize, count: usize) -> Vec<Primitive>;
+
+    /// Time (s) the source took to get ready before the planning loop (a model's sampling; 0 for
+    /// a library): a user waits for it too, so end-to-end durations add it.
+    fn preparation_s(&self) -> f64 {
+        0.0
+    }
 }
 
 /// The baseline: a prefix of a library in coverage order (n_i primitives in iteration i).

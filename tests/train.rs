@@ -191,6 +191,31 @@ fn tiny_training_checkpoints_resumes_and_feeds_the_planner() {
     } else {
         assert_eq!(output.status.code(), Some(1), "{stderr}");
     }
+    // Strided sampling of the same models plans too; fewer than 2 steps is a clear error.
+    let mut args = vec![
+        "plan",
+        "--problem",
+        problem_path.to_str().unwrap(),
+        "--model",
+        whole.to_str().unwrap(),
+        "--max-iterations",
+        "1",
+        "--time-limit",
+        "600",
+        "--out",
+        out.to_str().unwrap(),
+        "--sampling-steps",
+        "5",
+    ];
+    let output = dbtrain(&args);
+    let stderr = String::from_utf8_lossy(&output.stderr);
+    assert!(stderr.contains("sampled"), "{stderr}");
+    assert!(matches!(output.status.code(), Some(0 | 1)), "{stderr}");
+    *args.last_mut().unwrap() = "1";
+    let output = dbtrain(&args);
+    let stderr = String::from_utf8_lossy(&output.stderr);
+    assert_eq!(output.status.code(), Some(2), "{stderr}");
+    assert!(stderr.contains("--sampling-steps"), "{stderr}");
 }
 
 fn copy_dir(from: &std::path::Path, to: &std::path::Path) {
@@ -235,6 +260,10 @@ fn bad_train_configs_name_the_field() {
         (
             text.replace("library_size = 300", "library_size = 0"),
             "library_size must be at least 1",
+        ),
+        (
+            text.replace("cache_factor = 5", "cache_factor = 5\nsteps = 21"),
+            "sampling.steps",
         ),
     ];
     common::assert_configs_rejected("train", &dir, &cases);

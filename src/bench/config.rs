@@ -30,6 +30,7 @@ struct RawConfig {
     library_size: usize,
     #[serde(default)]
     jobs: usize,
+    sampling_steps: Option<usize>,
     #[serde(default)]
     planner: toml::Table,
     #[serde(default)]
@@ -146,6 +147,9 @@ pub struct BenchConfig {
     /// Trials run at a time (0: one per core). Part of the fingerprint: durations and successes
     /// near the time limit are wall time, so trials run under another load are not mixed.
     pub jobs: usize,
+    /// Network evaluations per model sample, overriding the run's `[sampling] steps` (None: the
+    /// run's choice).
+    pub sampling_steps: Option<usize>,
     /// The planner's settings.
     pub planner: PlannerParams,
     /// How the random instances are drawn.
@@ -207,6 +211,9 @@ impl BenchConfig {
         if raw.model.as_os_str().is_empty() {
             return bad("model", "must name a training run folder".into());
         }
+        if raw.sampling_steps.is_some_and(|s| s < 2) {
+            return bad("sampling_steps", "must be at least 2".into());
+        }
         let name = raw.name.clone().unwrap_or_else(|| stem.to_string());
         check_name(file, &name)?;
         let planner = params_with_overrides(&raw.robot, &raw.planner, file)?;
@@ -237,6 +244,7 @@ impl BenchConfig {
             canonical: raw.canonical,
             library_size: raw.library_size,
             jobs: raw.jobs,
+            sampling_steps: raw.sampling_steps,
             planner,
             instance: raw.instance,
             sweep: raw.sweep,

@@ -95,6 +95,14 @@ pub struct Trial {
     pub inference_s: f64,
 }
 
+impl Trial {
+    /// Time to the first accepted solution with the sampling before the loop added (s): the
+    /// end-to-end duration a user waits for.
+    pub fn duration_with_sampling_s(&self) -> Option<f64> {
+        self.duration_s.map(|d| d + self.inference_s)
+    }
+}
+
 /// The trials of one setting on one instance, as stored in a part file.
 #[derive(Debug, Clone, Serialize, Deserialize)]
 struct Part {
@@ -294,7 +302,13 @@ pub fn run(config: &BenchConfig, out: &Path, progress: bool) -> anyhow::Result<B
     };
     pool.install(|| {
         pending.par_iter().try_for_each_init(
-            || ModelSet::load(&config.model, robot.clone()),
+            || {
+                let models = ModelSet::load(&config.model, robot.clone())?;
+                Ok::<_, anyhow::Error>(match config.sampling_steps {
+                    Some(steps) => models.with_sampling_steps(steps),
+                    None => models,
+                })
+            },
             |models, unit| -> anyhow::Result<()> {
                 let models = models
                     .as_ref()
@@ -511,6 +525,13 @@ fn write_results(trials: &[Trial], path: &Path) -> anyhow::Result<()> {
             Column::new(
                 "inference_s".into(),
                 trials.iter().map(|t| t.inference_s).collect::<Vec<_>>(),
+            ),
+            Column::new(
+                "duration_with_sampling_s".into(),
+                trials
+                    .iter()
+                    .map(Trial::duration_with_sampling_s)
+                    .collect::<Vec<_>>(),
             ),
         ],
     )?;

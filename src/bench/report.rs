@@ -47,12 +47,15 @@ pub struct Summary {
     pub trials: usize,
     /// Success rate (%) of the baseline and the model.
     pub success: [f64; 2],
-    /// Time to the first solution (s) of the solved trials, per arm.
+    /// Time to the first solution (s) of the solved trials, per arm: the planning loop only (the
+    /// paper's d).
     pub duration: [Option<Spread>; 2],
+    /// The same with the model's sampling added (what a user waits for; the baseline has none).
+    pub duration_with_sampling: [Option<Spread>; 2],
     /// Best cost (s) of the solved trials, per arm.
     pub best_cost: [Option<Spread>; 2],
-    /// The model's regret (%) in duration, first cost and best cost.
-    pub regret: [Option<Spread>; 3],
+    /// The model's regret (%) in duration, first cost, best cost, and duration with sampling.
+    pub regret: [Option<Spread>; 4],
     /// Inference time of the model arm (s).
     pub inference: Option<Spread>,
 }
@@ -60,11 +63,13 @@ pub struct Summary {
 /// A trial's value of one metric (None when it has no solution).
 type Metric = fn(&Trial) -> Option<f64>;
 
-/// The metrics regret is taken of: duration, first cost, best cost.
-const METRICS: [(&str, Metric); 3] = [
+/// The metrics regret is taken of: duration (the planning loop, as the paper), first cost, best
+/// cost, and duration with the sampling before the loop (end to end).
+const METRICS: [(&str, Metric); 4] = [
     ("duration", |t| t.duration_s),
     ("first cost", |t| t.first_cost),
     ("best cost", |t| t.best_cost),
+    ("duration + sampling", Trial::duration_with_sampling_s),
 ];
 
 /// The model's regrets (%) in `metric` over `trials` (one group: a table and setting): for each
@@ -104,6 +109,7 @@ fn summary(table: &str, label: &str, group: &[&Trial]) -> Summary {
         trials: arm(Arm::Baseline).count(),
         success,
         duration: per_arm(|t| t.duration_s),
+        duration_with_sampling: per_arm(Trial::duration_with_sampling_s),
         best_cost: per_arm(|t| t.best_cost),
         regret: METRICS.map(|(_, f)| Spread::of(&regrets(group, f))),
         inference: Spread::of(&arm(Arm::Model).map(|t| t.inference_s).collect::<Vec<_>>()),
@@ -155,19 +161,21 @@ fn spread(s: &Option<Spread>, digits: usize) -> String {
 
 fn table(rows: &[&Summary], first: &str) -> String {
     let mut out = format!(
-        "| {first} | p_B (%) | p_M (%) | d_B (s) | d_M (s) | c_best B (s) | c_best M (s) | r_d (%) | r_c first (%) | r_c best (%) |\n|---|---|---|---|---|---|---|---|---|---|\n"
+        "| {first} | p_B (%) | p_M (%) | d_B (s) | d_M (s) | d_M + sampling (s) | c_best B (s) | c_best M (s) | r_d (%) | r_d + sampling (%) | r_c first (%) | r_c best (%) |\n|---|---|---|---|---|---|---|---|---|---|---|---|\n"
     );
     for r in rows {
         out.push_str(&format!(
-            "| {} | {:.1} | {:.1} | {} | {} | {} | {} | {} | {} | {} |\n",
+            "| {} | {:.1} | {:.1} | {} | {} | {} | {} | {} | {} | {} | {} | {} |\n",
             r.label,
             r.success[0],
             r.success[1],
             spread(&r.duration[0], 2),
             spread(&r.duration[1], 2),
+            spread(&r.duration_with_sampling[1], 2),
             spread(&r.best_cost[0], 1),
             spread(&r.best_cost[1], 1),
             spread(&r.regret[0], 1),
+            spread(&r.regret[3], 1),
             spread(&r.regret[1], 1),
             spread(&r.regret[2], 1),
         ));
@@ -210,7 +218,7 @@ pub fn markdown(
         env!("CARGO_PKG_VERSION")
     ));
     out.push_str(&format!(
-        "Planner: time limit {} s, {budget}, n₀ = {}, δ₀ = {} (sweeps change one of them), optimizer {} (at most {} s per call). Baseline: {} rollout primitives, drawn afresh for each trial index (trial t uses the same draw on every instance and setting). Model: primitives sampled for each problem and trial before the loop (inference {} s per trial, not counted in d). Both arms use the same planner seed in each trial. A trial counts as solved only when `check` accepts its solution ({} reported solutions were rejected); failed trials count in p and have no d or cost. Regret r_x = 100·(x − x̃_B)/x̃_B against the baseline's median on the same instance (paper §VI); model trials on an instance the baseline never solved have none. Cells: median [25 %, 75 %].\n\n",
+        "Planner: time limit {} s, {budget}, n₀ = {}, δ₀ = {} (sweeps change one of them), optimizer {} (at most {} s per call). Baseline: {} rollout primitives, drawn afresh for each trial index (trial t uses the same draw on every instance and setting). Model: primitives sampled for each problem and trial before the loop (inference {} s per trial: not counted in d, the paper's duration; counted in d + sampling, what a user waits for). Both arms use the same planner seed in each trial. A trial counts as solved only when `check` accepts its solution ({} reported solutions were rejected); failed trials count in p and have no d or cost. Regret r_x = 100·(x − x̃_B)/x̃_B against the baseline's median on the same instance (paper §VI); model trials on an instance the baseline never solved have none. Cells: median [25 %, 75 %].\n\n",
         p.time_limit_s,
         p.primitives,
         p.delta,
@@ -276,7 +284,8 @@ pub fn random_instances(trials: &[Trial]) -> Vec<Summary> {
 }
 
 /// `regret.svg`: box plots (quartile box, median line, whiskers at min and max) of the model's
-/// regrets in duration, first cost and best cost with the default setting, one panel per table.
+/// regrets in duration, first cost, best cost and duration with sampling with the default
+/// setting, one panel per table.
 pub fn regret_svg(trials: &[Trial]) -> anyhow::Result<String> {
     use plotters::prelude::*;
     let tables: Vec<&str> = ["random", "canonical"]
@@ -324,13 +333,16 @@ pub fn regret_svg(trials: &[Trial]) -> anyhow::Result<String> {
                     .y_label_area_size(50);
             }
             let mut chart = builder
-                .build_cartesian_2d(-0.5f64..2.5f64, (lo - margin)..(hi + margin))
+                .build_cartesian_2d(
+                    -0.5f64..(METRICS.len() as f64 - 0.5),
+                    (lo - margin)..(hi + margin),
+                )
                 .map_err(crate::render::plot_error)?;
             if text {
                 chart
                     .configure_mesh()
                     .disable_x_mesh()
-                    .x_labels(3)
+                    .x_labels(METRICS.len())
                     .x_label_formatter(&|x| {
                         let i = x.round() as usize;
                         METRICS
@@ -342,7 +354,7 @@ pub fn regret_svg(trials: &[Trial]) -> anyhow::Result<String> {
             }
             chart
                 .draw_series(std::iter::once(PathElement::new(
-                    vec![(-0.5, 0.0), (2.5, 0.0)],
+                    vec![(-0.5, 0.0), (METRICS.len() as f64 - 0.5, 0.0)],
                     BLACK.mix(0.5),
                 )))
                 .map_err(crate::render::plot_error)?;
@@ -455,6 +467,12 @@ mod tests {
         // a: median 2 → (1 − 2)/2 = −50 %; b: (6 − 4)/4 = +50 %.
         assert_eq!(regrets(&group, |t| t.duration_s), vec![-50.0, 50.0]);
         assert_eq!(regrets(&group, |t| t.best_cost), vec![-50.0, 0.0]);
+        // End to end, the model's 0.1 s of sampling counts: a (1.1 − 2)/2, b (6.1 − 4)/4.
+        let end_to_end = regrets(&group, Trial::duration_with_sampling_s);
+        assert_eq!(end_to_end.len(), 2);
+        for (got, want) in end_to_end.iter().zip([-45.0, 52.5]) {
+            assert!((got - want).abs() < 1e-9, "{got} vs {want}");
+        }
         let rows = summarize(&trials);
         assert_eq!(rows.len(), 1);
         let row = &rows[0];

@@ -233,6 +233,20 @@ impl Ddpm {
         conditions: &[Vec<f32>],
         rng: &mut ChaCha8Rng,
     ) -> Result<Vec<Vec<f32>>, DataError> {
+        self.sample_with_steps(conditions, None, rng)
+    }
+
+    /// `sample` with `steps` (S, 2 ≤ S ≤ T; None: all T) network evaluations instead of T: the
+    /// chain visits S timesteps spread evenly over T−1..0 and jumps between them by the same
+    /// posterior step over the skipped interval (DDIM's strided sampling with η = 1; S = T is
+    /// exactly `sample`). Fewer steps sample proportionally faster from the same trained model;
+    /// the bench judges what it costs in planning.
+    pub fn sample_with_steps(
+        &self,
+        conditions: &[Vec<f32>],
+        steps: Option<usize>,
+        rng: &mut ChaCha8Rng,
+    ) -> Result<Vec<Vec<f32>>, DataError> {
         let n = conditions.len();
         let (sample_dim, condition_dim) = (self.config.sample_dim, self.config.condition_dim);
         check_lengths("conditions", conditions, condition_dim)?;
@@ -254,7 +268,16 @@ impl Ddpm {
             bound(&self.sample_normalizer.min),
             bound(&self.sample_normalizer.max),
         ];
-        let x = denoise(&self.model, &self.schedule, condition, bounds, rng, &device);
+        let timesteps = strided_timesteps(self.schedule.steps(), steps);
+        let x = denoise(
+            &self.model,
+            &self.schedule,
+            &timesteps,
+            condition,
+            bounds,
+            rng,
+            &device,
+        );
         Ok(x.chunks(sample_dim)
             .map(|row| self.sample_normalizer.invert(row))
             .collect())
@@ -305,9 +328,28 @@ fn train_step<B: AutodiffBackend, O: Optimizer<Denoiser<B>, B>>(
 /// The reverse chain of `Ddpm::sample` in normalized space: `condition` is `[n, condition_dim]`,
 /// `bounds` the lower and upper bounds of x̂_0, `[n, sample_dim]` each; returns the n samples
 /// row-major.
+/// S timesteps spread evenly over T−1..0, ascending, both ends included (all T when `steps` is
+/// None or at least T; at least the two ends).
+fn strided_timesteps(total: usize, steps: Option<usize>) -> Vec<usize> {
+    let last = total.saturating_sub(1);
+    let count = steps.unwrap_or(total).clamp(2, total.max(2));
+    if count >= total {
+        return (0..total).collect();
+    }
+    let mut timesteps: Vec<usize> = (0..count)
+        .map(|i| ((i * last) as f64 / (count - 1) as f64).round() as usize)
+        .collect();
+    timesteps.dedup();
+    timesteps
+}
+
+/// The reverse chain over `timesteps` (ascending, from 0): the posterior step from each to the
+/// one below it.
+#[allow(clippy::too_many_arguments)]
 fn denoise<B: Backend>(
     model: &Denoiser<B>,
     schedule: &Schedule,
+    timesteps: &[usize],
     condition: Tensor<B, 2>,
     bounds: [Tensor<B, 2>; 2],
     rng: &mut ChaCha8Rng,
@@ -322,22 +364,26 @@ fn denoise<B: Backend>(
         )
     };
     let mut x = normal(rng);
-    for t in (0..schedule.steps()).rev() {
+    for (i, &t) in timesteps.iter().enumerate().rev() {
         let alpha_bar = schedule.alpha_bars[t];
         let eps_hat = model.forward(x.clone(), &vec![t; n], condition.clone());
         let x0 = (x.clone() - eps_hat.mul_scalar((1.0 - alpha_bar).sqrt()))
             .div_scalar(alpha_bar.sqrt())
             .max_pair(lower.clone())
             .min_pair(upper.clone());
-        x = if t == 0 {
+        x = if i == 0 {
             // The paper's step 1: ᾱ_0 = 1 makes μ̃ = x̂_0, and no noise is added.
             x0
         } else {
-            let (beta, alpha, prev) = (
-                schedule.betas[t],
-                schedule.alphas[t],
-                schedule.alpha_bars[t - 1],
-            );
+            // From t to the next timestep p below it: α_{t|p} = ᾱ_t/ᾱ_p, β_{t|p} = 1 − α_{t|p}
+            // (the schedule's own α_t, β_t when p = t − 1, so S = T is plain ancestral sampling).
+            let p = timesteps[i - 1];
+            let prev = schedule.alpha_bars[p];
+            let (beta, alpha) = if p + 1 == t {
+                (schedule.betas[t], schedule.alphas[t])
+            } else {
+                (1.0 - alpha_bar / prev, alpha_bar / prev)
+            };
             let variance = beta * (1.0 - prev) / (1.0 - alpha_bar);
             x0.mul_scalar(prev.sqrt() * beta / (1.0 - alpha_bar))
                 + x.mul_scalar(alpha.sqrt() * (1.0 - prev) / (1.0 - alpha_bar))
@@ -457,6 +503,19 @@ pub(super) mod tests {
     }
 
     #[test]
+    fn strided_timesteps_span_the_chain() {
+        assert_eq!(strided_timesteps(30, None), (0..30).collect::<Vec<_>>());
+        assert_eq!(strided_timesteps(30, Some(40)), (0..30).collect::<Vec<_>>());
+        assert_eq!(strided_timesteps(10, Some(4)), vec![0, 3, 6, 9]);
+        assert_eq!(strided_timesteps(30, Some(2)), vec![0, 29]);
+        assert_eq!(
+            strided_timesteps(30, Some(1)),
+            vec![0, 29],
+            "at least both ends"
+        );
+    }
+
+    #[test]
     fn learns_two_conditioned_gaussians() -> Result<(), Box<dyn Error>> {
         let (samples, conditions) = two_gaussians(2000, 1);
         let mut trainer = Trainer::new(toy_config(64, 2), &samples, &conditions, 7)?;
@@ -477,21 +536,28 @@ pub(super) mod tests {
         let start = Instant::now();
         let out = trainer.inference().sample(&queries, &mut rng_for(12, 0))?;
         let sampled = start.elapsed();
-        assert_eq!(out.len(), 2 * per_condition);
-        for (c, mean_want) in MEANS.iter().enumerate() {
-            let rows = &out[c * per_condition..(c + 1) * per_condition];
-            for j in 0..2 {
-                let values: Vec<f32> = rows.iter().map(|r| r[j]).collect();
-                let mean = values.iter().sum::<f32>() / per_condition as f32;
-                let std = (values.iter().map(|v| (v - mean).powi(2)).sum::<f32>()
-                    / per_condition as f32)
-                    .sqrt();
-                eprintln!("condition {c} coordinate {j}: mean {mean:.3} std {std:.3}");
-                assert!(
-                    (mean - mean_want[j]).abs() < 0.25,
-                    "c={c} j={j}: mean {mean}"
-                );
-                assert!((std - 0.3).abs() < 0.15, "c={c} j={j}: std {std}");
+        // Strided sampling of the same model, 5 of its 20 steps, finds the same two Gaussians.
+        let strided =
+            trainer
+                .inference()
+                .sample_with_steps(&queries, Some(5), &mut rng_for(12, 0))?;
+        for (what, out) in [("all steps", &out), ("5 strided steps", &strided)] {
+            assert_eq!(out.len(), 2 * per_condition);
+            for (c, mean_want) in MEANS.iter().enumerate() {
+                let rows = &out[c * per_condition..(c + 1) * per_condition];
+                for j in 0..2 {
+                    let values: Vec<f32> = rows.iter().map(|r| r[j]).collect();
+                    let mean = values.iter().sum::<f32>() / per_condition as f32;
+                    let std = (values.iter().map(|v| (v - mean).powi(2)).sum::<f32>()
+                        / per_condition as f32)
+                        .sqrt();
+                    eprintln!("{what}: condition {c} coordinate {j}: mean {mean:.3} std {std:.3}");
+                    assert!(
+                        (mean - mean_want[j]).abs() < 0.25,
+                        "{what}: c={c} j={j}: mean {mean}"
+                    );
+                    assert!((std - 0.3).abs() < 0.15, "{what}: c={c} j={j}: std {std}");
+                }
             }
         }
         eprintln!(

@@ -25,6 +25,8 @@ pub struct ModelSet {
     conditions: Vec<Condition>,
     /// The cache holds this many times n₀ primitives (the paper's 5·L).
     cache_factor: usize,
+    /// Network evaluations per sample (None: each model's T).
+    sampling_steps: Option<usize>,
 }
 
 /// Decoded samples that leave the state bounds are dropped: this many extra are drawn.
@@ -72,7 +74,15 @@ impl ModelSet {
             models,
             conditions: config.conditions.clone(),
             cache_factor: config.sampling.cache_factor,
+            sampling_steps: config.sampling.steps,
         })
+    }
+
+    /// The same models sampled with `steps` network evaluations per sample (strided over each
+    /// model's T, at least 2; all T when larger), overriding the run's `[sampling] steps`.
+    pub fn with_sampling_steps(mut self, steps: usize) -> ModelSet {
+        self.sampling_steps = Some(steps);
+        self
     }
 
     /// A set from models in memory (the trainer's evaluation).
@@ -81,12 +91,14 @@ impl ModelSet {
         models: Vec<(usize, Ddpm, f64)>,
         conditions: Vec<Condition>,
         cache_factor: usize,
+        sampling_steps: Option<usize>,
     ) -> ModelSet {
         ModelSet {
             robot,
             models,
             conditions,
             cache_factor,
+            sampling_steps,
         }
     }
 
@@ -145,7 +157,7 @@ impl ModelSet {
                     features.values(rel_loc).vector(&self.conditions)
                 })
                 .collect();
-            match model.sample(&conditions, rng) {
+            match model.sample_with_steps(&conditions, self.sampling_steps, rng) {
                 Ok(samples) => decoded.extend(
                     samples
                         .iter()
@@ -185,5 +197,9 @@ impl DiffusionSource {
 impl PrimitiveSource for DiffusionSource {
     fn primitives(&mut self, _iteration: usize, count: usize) -> Vec<Primitive> {
         self.cache[..count.min(self.cache.len())].to_vec()
+    }
+
+    fn preparation_s(&self) -> f64 {
+        self.inference_s
     }
 }

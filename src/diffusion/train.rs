@@ -131,6 +131,10 @@ pub struct SamplingConfig {
     pub fractions: Vec<f64>,
     /// Primitives sampled before the loop, as a multiple of n₀ (the paper's 5).
     pub cache_factor: usize,
+    /// Network evaluations per sample (strided sampling over the model's T steps, at least 2);
+    /// None: all T, the paper's ancestral sampling. Fewer is proportionally faster; what it
+    /// costs in planning is for the bench to say.
+    pub steps: Option<usize>,
 }
 
 impl Default for SamplingConfig {
@@ -138,6 +142,7 @@ impl Default for SamplingConfig {
         SamplingConfig {
             fractions: Vec::new(),
             cache_factor: 5,
+            steps: None,
         }
     }
 }
@@ -273,6 +278,17 @@ impl TrainConfig {
         if self.sampling.cache_factor == 0 {
             return bad("sampling.cache_factor", "must be at least 1".into());
         }
+        if let Some(steps) = self.sampling.steps
+            && !(2..=self.model.steps).contains(&steps)
+        {
+            return bad(
+                "sampling.steps",
+                format!(
+                    "must be 2 to model.steps ({}), not {steps}",
+                    self.model.steps
+                ),
+            );
+        }
         Ok(())
     }
 
@@ -292,7 +308,8 @@ impl TrainConfig {
         Path::new("runs").join(&self.name)
     }
 
-    fn denoiser(&self, robot: &dyn Robot, length: usize) -> DenoiserConfig {
+    /// The network and chain of the model for primitives of `length` steps.
+    pub fn denoiser(&self, robot: &dyn Robot, length: usize) -> DenoiserConfig {
         DenoiserConfig {
             sample_dim: sample_len(robot, length),
             condition_dim: condition_len(robot, &self.conditions),
@@ -369,7 +386,8 @@ pub struct Trial {
     pub instance: usize,
     /// Whether a solution was found.
     pub solved: bool,
-    /// Time to the first solution (s, loop only); None when unsolved.
+    /// Time to the first solution (s), the source's sampling before the loop included (what a
+    /// user waits for); None when unsolved.
     pub duration_s: Option<f64>,
     /// Cost of the best solution (s); None when unsolved.
     pub best_cost: Option<f64>,
@@ -398,7 +416,10 @@ impl Validation {
                 trials.push(Trial {
                     instance,
                     solved: !outcome.solutions.is_empty(),
-                    duration_s: outcome.solutions.first().map(|s| s.time_s),
+                    duration_s: outcome
+                        .solutions
+                        .first()
+                        .map(|s| s.time_s + primitives.preparation_s()),
                     best_cost: outcome.solutions.last().map(|s| s.cost),
                 });
             }
@@ -408,7 +429,8 @@ impl Validation {
 }
 
 /// The score of `trials` against the baseline's on the same set: 10 × success rate, minus the
-/// median over solved trials of duration / baseline median duration on that instance, minus the
+/// median over solved trials of duration (end to end: sampling included) / baseline median
+/// duration on that instance, minus the
 /// same for the best cost (a ratio of 2 where nothing is comparable). Higher is better; the
 /// baseline scores about 10·p − 2 against itself.
 pub fn score(trials: &[Trial], baseline: &[Trial]) -> f64 {
@@ -809,6 +831,7 @@ pub fn train(config: &TrainConfig, run: &Path, progress: bool) -> anyhow::Result
                 .collect(),
             config.conditions.clone(),
             config.sampling.cache_factor,
+            config.sampling.steps,
         );
         let n0 = validation.params.primitives;
         let evaluation_clock = std::time::Instant::now();
