@@ -160,19 +160,22 @@ fn tiny_training_checkpoints_resumes_and_feeds_the_planner() {
     // plan --model: primitives from the models, a checked solution, no panic.
     let out = dir.join("solution.yaml");
     let problem_path = dataset_dir.join("instances/0000.yaml");
-    let output = dbtrain(&[
-        "plan",
-        "--problem",
-        problem_path.to_str().unwrap(),
-        "--model",
-        whole.to_str().unwrap(),
-        "--max-iterations",
-        "2",
-        "--time-limit",
-        "600",
-        "--out",
-        out.to_str().unwrap(),
-    ]);
+    let plan_with_model = |extra: &[&str]| {
+        let mut args = vec![
+            "plan",
+            "--problem",
+            problem_path.to_str().unwrap(),
+            "--model",
+            whole.to_str().unwrap(),
+            "--time-limit",
+            "600",
+            "--out",
+            out.to_str().unwrap(),
+        ];
+        args.extend_from_slice(extra);
+        dbtrain(&args)
+    };
+    let output = plan_with_model(&["--max-iterations", "2"]);
     let stderr = String::from_utf8_lossy(&output.stderr);
     assert!(stderr.contains("sampled"), "{stderr}");
     if output.status.success() {
@@ -192,27 +195,11 @@ fn tiny_training_checkpoints_resumes_and_feeds_the_planner() {
         assert_eq!(output.status.code(), Some(1), "{stderr}");
     }
     // Strided sampling of the same models plans too; fewer than 2 steps is a clear error.
-    let mut args = vec![
-        "plan",
-        "--problem",
-        problem_path.to_str().unwrap(),
-        "--model",
-        whole.to_str().unwrap(),
-        "--max-iterations",
-        "1",
-        "--time-limit",
-        "600",
-        "--out",
-        out.to_str().unwrap(),
-        "--sampling-steps",
-        "5",
-    ];
-    let output = dbtrain(&args);
+    let output = plan_with_model(&["--max-iterations", "1", "--sampling-steps", "5"]);
     let stderr = String::from_utf8_lossy(&output.stderr);
     assert!(stderr.contains("sampled"), "{stderr}");
     assert!(matches!(output.status.code(), Some(0 | 1)), "{stderr}");
-    *args.last_mut().unwrap() = "1";
-    let output = dbtrain(&args);
+    let output = plan_with_model(&["--max-iterations", "1", "--sampling-steps", "1"]);
     let stderr = String::from_utf8_lossy(&output.stderr);
     assert_eq!(output.status.code(), Some(2), "{stderr}");
     assert!(stderr.contains("--sampling-steps"), "{stderr}");
