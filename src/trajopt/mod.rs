@@ -32,7 +32,7 @@ pub enum TrajoptMethod {
     SqpClarabel,
     /// Augmented Lagrangian over multiple shooting: damped Gauss–Newton steps on block-banded
     /// normal equations, one banded Cholesky factorization each. The default: on the corpus it
-    /// is 4–6× faster than the SQP and solves more (`cargo bench --bench trajopt`).
+    /// is 9–13× faster than the SQP was and solves more (`cargo bench --bench trajopt`).
     #[default]
     AugmentedLagrangian,
 }
