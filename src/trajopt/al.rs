@@ -13,7 +13,9 @@ use super::{QpStats, Trajectory, TrajoptParams};
 use crate::problem::{CollisionWorld, Problem, SignedDistance};
 use crate::robot::{MAX_NU, MAX_NX, MAX_PARTS, Robot};
 
-/// First penalty weight μ on the constraints.
+/// First penalty weight μ on the constraints (a larger one holds the duration near the search
+/// result's, giving longer trajectories; a larger one in the fixed-time phase alone made the
+/// car's repairs slower and a smaller one failed more of them, on the corpus).
 const INITIAL_PENALTY: f64 = 1e3;
 /// Largest change of the time scaling s in one step: a trust region on s alone.
 const MAX_TIME_SCALE_STEP: f64 = 0.05;
