@@ -9,7 +9,7 @@
 use std::time::Instant;
 
 use super::banded::BorderedBand;
-use super::{QpStats, Trajectory, TrajoptParams};
+use super::{Phase, QpStats, Trajectory, TrajoptParams};
 use crate::problem::{CollisionWorld, Problem, SignedDistance};
 use crate::robot::{MAX_NU, MAX_NX, MAX_PARTS, Robot};
 
@@ -394,15 +394,14 @@ impl Setup<'_> {
 
 /// One phase of the augmented-Lagrangian method from `t` (free or fixed time): the Gauss–Newton
 /// steps used and whether the violations ended below the phase's tolerance.
-pub(super) fn solve(
-    problem: &Problem,
-    world: &CollisionWorld,
-    t: &mut Trajectory,
-    free_time: bool,
-    params: &TrajoptParams,
-    deadline: Instant,
-    stats: &mut QpStats,
-) -> (usize, bool) {
+pub(super) fn solve(phase: Phase, t: &mut Trajectory, stats: &mut QpStats) -> (usize, bool) {
+    let Phase {
+        problem,
+        world,
+        free_time,
+        params,
+        deadline,
+    } = phase;
     let setup = Setup::new(problem, world, params, free_time, t.steps());
     let (layout, nx) = (setup.layout, setup.layout.nx);
     let tolerance = params.phase_tolerance(free_time);

@@ -241,16 +241,26 @@ pub(crate) fn merit(
     (objective + params.penalty * violation_sum, violation_max)
 }
 
-/// One SQP phase from `t`; returns the iterations used and whether it converged.
-fn sqp(
-    problem: &Problem,
-    world: &CollisionWorld,
-    t: &mut Trajectory,
+/// What every phase of either method works on: the problem and its collision world, whether
+/// the time is free, the parameters and the call's deadline.
+#[derive(Clone, Copy)]
+struct Phase<'a> {
+    problem: &'a Problem,
+    world: &'a CollisionWorld,
     free_time: bool,
-    params: &TrajoptParams,
+    params: &'a TrajoptParams,
     deadline: Instant,
-    workspace: &mut qp::QpWorkspace,
-) -> (usize, bool) {
+}
+
+/// One SQP phase from `t`; returns the iterations used and whether it converged.
+fn sqp(phase: Phase, t: &mut Trajectory, workspace: &mut qp::QpWorkspace) -> (usize, bool) {
+    let Phase {
+        problem,
+        world,
+        free_time,
+        params,
+        deadline,
+    } = phase;
     let tolerance = params.phase_tolerance(free_time);
     let mut radius = params.trust_region;
     let (mut current, _) = merit(problem, world, t, params);
@@ -304,28 +314,10 @@ fn sqp(
 }
 
 /// One phase (free or fixed time) by the chosen method: iterations used and convergence.
-fn phase(
-    problem: &Problem,
-    world: &CollisionWorld,
-    t: &mut Trajectory,
-    free_time: bool,
-    params: &TrajoptParams,
-    deadline: Instant,
-    workspace: &mut qp::QpWorkspace,
-) -> (usize, bool) {
-    match params.method {
-        TrajoptMethod::SqpClarabel => {
-            sqp(problem, world, t, free_time, params, deadline, workspace)
-        }
-        TrajoptMethod::AugmentedLagrangian => al::solve(
-            problem,
-            world,
-            t,
-            free_time,
-            params,
-            deadline,
-            &mut workspace.stats,
-        ),
+fn run_phase(phase: Phase, t: &mut Trajectory, workspace: &mut qp::QpWorkspace) -> (usize, bool) {
+    match phase.params.method {
+        TrajoptMethod::SqpClarabel => sqp(phase, t, workspace),
+        TrajoptMethod::AugmentedLagrangian => al::solve(phase, t, &mut workspace.stats),
     }
 }
 
@@ -412,18 +404,17 @@ pub fn optimize(
     let mut iterations = 0;
     let mut converged = true;
     let mut time_scale = 1.0;
+    let phase = |free_time| Phase {
+        problem,
+        world,
+        free_time,
+        params,
+        deadline,
+    };
     if t.steps() > 0 {
         if free_time {
             t.s = params.initial_time_scale;
-            let (n, ok) = phase(
-                problem,
-                world,
-                &mut t,
-                true,
-                params,
-                deadline,
-                &mut workspace,
-            );
+            let (n, ok) = run_phase(phase(true), &mut t, &mut workspace);
             iterations += n;
             time_scale = t.s;
             converged &= ok;
@@ -432,15 +423,7 @@ pub fn optimize(
             let goal = nearest_representative(robot, &problem.goal, &t.x[last..]);
             t.x[last..].copy_from_slice(&goal);
         }
-        let (n, ok) = phase(
-            problem,
-            world,
-            &mut t,
-            false,
-            params,
-            deadline,
-            &mut workspace,
-        );
+        let (n, ok) = run_phase(phase(false), &mut t, &mut workspace);
         iterations += n;
         converged &= ok;
     }
