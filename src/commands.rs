@@ -229,7 +229,7 @@ pub fn plan(args: &PlanArgs) -> anyhow::Result<bool> {
         }
         other => other.into(),
     })?;
-    let mut source: Box<dyn crate::planner::PrimitiveSource> = match args.model {
+    let models = match args.model {
         Some(run) => {
             if args.primitives.is_some() || args.search_only {
                 anyhow::bail!("--model: cannot be combined with --primitives or --search-only");
@@ -241,9 +241,15 @@ pub fn plan(args: &PlanArgs) -> anyhow::Result<bool> {
                 }
                 models = models.with_sampling_steps(steps);
             }
+            Some((run, models))
+        }
+        None => None,
+    };
+    let mut source: Box<dyn crate::planner::PrimitiveSource + '_> = match &models {
+        Some((run, models)) => {
             let source = models.source(&problem, params.primitives, args.seed);
             eprintln!(
-                "sampled {} primitives from {} in {:.2} s (before planning: a first solution takes this long more, end to end)",
+                "sampled {} primitives from {} in {:.2} s before planning (a first solution takes this long more, end to end; later iterations sample what more they need)",
                 source.len(),
                 run.display(),
                 source.inference_s
@@ -395,19 +401,7 @@ pub fn dataset(
     }
     let shard = shard.unwrap_or(crate::dataset::Shard::ALL);
     let summary = crate::dataset::run(&config, &out, shard, true)?;
-    eprintln!(
-        "dataset {}: planned on {} instances ({} solved) in {:.1} s, {} already done{}",
-        config.name,
-        summary.processed,
-        summary.solved,
-        summary.wall_s,
-        summary.skipped,
-        if summary.merged {
-            format!("; wrote {}", out.display())
-        } else {
-            "; other shards still pending: run `dbtrain dataset merge` when all are done".into()
-        }
-    );
+    eprintln!("{}", summary.describe(&config.name, &out));
     Ok(())
 }
 
@@ -418,19 +412,7 @@ pub fn train(config: &Path, out: Option<&Path>, seed: Option<u64>) -> anyhow::Re
     config.seed = seed.unwrap_or(config.seed);
     let run = out.map_or_else(|| config.run_dir(), Path::to_path_buf);
     let summary = crate::diffusion::train(&config, &run, true)?;
-    let best = summary
-        .best
-        .map(|(score, epoch)| format!("best score {score:.2} at epoch {epoch}"))
-        .unwrap_or_else(|| "no score yet".into());
-    eprintln!(
-        "trained {} epochs in {:.1} s ({:.0} samples/s in gradient steps, {:.1} s in planner evaluations); {best}, baseline {:.2}; wrote {}",
-        summary.epochs,
-        summary.wall_s,
-        summary.samples_per_s,
-        summary.evaluation_s,
-        summary.baseline_score,
-        summary.run.display()
-    );
+    eprintln!("{}", summary.describe());
     Ok(())
 }
 
@@ -451,6 +433,14 @@ pub fn bench(config: &Path, out: Option<&Path>, seed: Option<u64>) -> anyhow::Re
         run.wall_s,
         run.out.display()
     );
+    Ok(())
+}
+
+/// `dbtrain quickstart`: runs (or resumes) the pipeline at small scale in `out` and prints the
+/// bench's table, the validation verdict, the stages' times and the files.
+pub fn quickstart(out: &Path, seed: u64) -> anyhow::Result<()> {
+    let run = crate::quickstart::run(out, seed, true)?;
+    println!("{}", crate::quickstart::summary(&run, out));
     Ok(())
 }
 

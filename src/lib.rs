@@ -7,7 +7,8 @@
 //! (libraries: rollouts, boundary value problems, files), `search` (db-A*), `trajopt` (the
 //! repair of search results), `planner` (the kMP-db-A* loop), `dataset` (solved random
 //! instances cut into training rows), `diffusion` (the conditioned DDPMs, their training and the
-//! diffusion `PrimitiveSource`), `bench` (baseline vs model), `render` (pictures); `seed`,
+//! diffusion `PrimitiveSource`), `bench` (baseline vs model), `tune` (successive halving),
+//! `quickstart` (the pipeline at small scale), `render` (pictures); `seed`,
 //! `stats`, `progress`, `parquet_io` and `error` are shared plumbing, and `commands` and
 //! `cli_instances` hold the work of the CLI commands.
 #![warn(missing_docs)]
@@ -26,6 +27,7 @@ pub mod planner;
 pub mod primitive;
 pub mod problem;
 pub mod progress;
+pub mod quickstart;
 pub mod render;
 pub mod robot;
 pub mod search;

@@ -15,6 +15,20 @@ struct Cli {
 
 #[derive(Subcommand)]
 enum Command {
+    /// The whole pipeline at small scale for unicycle1_v0, in minutes: random instances solved
+    /// into a dataset, one diffusion model per primitive length trained with the planner's score
+    /// on a validation set, and a bench of the models against the baseline on held-back
+    /// instances; prints the bench's table and where its report and plots are. Resumable: a
+    /// rerun continues where it stopped.
+    Quickstart {
+        /// Output folder (dataset/, model/, bench/).
+        #[arg(long, default_value = "runs/quickstart")]
+        out: PathBuf,
+        /// Seed of every random choice: the dataset and training use it, the validation set
+        /// and the held-out bench instances seeds derived from it.
+        #[arg(long, default_value_t = 0)]
+        seed: u64,
+    },
     /// Plan a trajectory for one problem with kMP-db-A* (anytime): repeated db-A* searches with
     /// more primitives and a smaller δ, each result repaired by trajectory optimization and
     /// checked; writes the best trajectory and every solution found (`solutions:`), exit 1 when
@@ -260,6 +274,10 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
             } else {
                 ExitCode::from(1)
             })
+        }
+        Command::Quickstart { out, seed } => {
+            dbtrain::commands::quickstart(&out, seed)?;
+            Ok(ExitCode::SUCCESS)
         }
         Command::Corpus(args) => {
             dbtrain::commands::corpus(&args)?;

@@ -92,6 +92,23 @@ fn bench_writes_tables_results_and_plot_and_resumes() {
     );
     let svg = std::fs::read_to_string(out.join("regret.svg")).unwrap();
     assert!(svg.starts_with("<svg"), "a real plot");
+    let anytime = std::fs::read_to_string(out.join("anytime.svg")).unwrap();
+    assert!(
+        anytime.starts_with("<svg") && anytime.contains("<polyline"),
+        "curves over time"
+    );
+    // The anytime columns: every solved trial's first solution is the first of its list.
+    let frame = ParquetReader::new(std::fs::File::open(out.join("results.parquet")).unwrap())
+        .finish()
+        .unwrap();
+    let times = frame.column("solution_times_s").unwrap().list().unwrap();
+    let durations = frame.column("duration_s").unwrap().f64().unwrap();
+    for i in 0..frame.height() {
+        let first = times
+            .get_as_series(i)
+            .and_then(|s| s.f64().ok().and_then(|v| v.iter().next().flatten()));
+        assert_eq!(first, durations.get(i), "row {i}");
+    }
     assert!(out.join("instances/0001.yaml").exists());
     assert!(
         std::fs::read_to_string(out.join("report.md"))

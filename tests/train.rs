@@ -106,7 +106,7 @@ fn tiny_training_checkpoints_resumes_and_feeds_the_planner() {
     );
     let mut first = source;
     use dbtrain::planner::PrimitiveSource;
-    let primitives = first.primitives(0, 10_000);
+    let primitives = first.primitives(0, 500);
     // Every prefix (what iteration i takes) mixes the lengths by their shares of the cache.
     let share = |ps: &[dbtrain::primitive::Primitive], length: usize| {
         ps.iter().filter(|p| p.len() == length).count() as f64
@@ -126,8 +126,28 @@ fn tiny_training_checkpoints_resumes_and_feeds_the_planner() {
             assert_eq!(robot.control_violation(p.action(k)), 0.0);
         }
     }
-    let again = models.source(&problem, 100, 3).primitives(0, 10_000);
+    let again = models.source(&problem, 100, 3).primitives(0, 500);
     assert!(primitives == again, "same seed, same samples");
+    // An iteration that needs more than was sampled before the loop samples the rest then,
+    // keeping what earlier iterations saw as its prefix.
+    let mut lazy = models.source(&problem, 100, 3);
+    let before = lazy.len();
+    let more = lazy.primitives(3, before + 200);
+    assert!(
+        more.len() >= before + 150,
+        "{} after asking for {}",
+        more.len(),
+        before + 200
+    );
+    assert!(
+        more[..before] == primitives[..before],
+        "the earlier ones first"
+    );
+    assert_eq!(
+        lazy.preparation_s(),
+        lazy.inference_s,
+        "only the first batch is preparation"
+    );
 
     // Mismatched checkpoints: another robot, another length, a truncated file.
     let car: std::sync::Arc<dyn dbtrain::robot::Robot> = robot_by_name("car1_v0").unwrap().into();

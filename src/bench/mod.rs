@@ -6,8 +6,10 @@
 //! Layout of `<out>/`: `config.toml` (the resolved config), `instances/NNNN.yaml` (the random
 //! instances), `parts/SS_KIIII.msgpack` (the trials of one setting and instance, written
 //! atomically: what a rerun skips), and once every part is there `results.parquet` (one row per
-//! trial), `report.md` (the tables) and `regret.svg` (the regret distributions).
+//! trial), `report.md` (the tables), `regret.svg` (the regret distributions) and `anytime.svg`
+//! (success and best cost against wall time, per arm).
 
+mod anytime;
 mod config;
 mod report;
 
@@ -21,12 +23,12 @@ use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
 pub use config::{BenchConfig, Setting, Sweep};
-pub use report::{Machine, Summary, random_instances, regrets, summarize};
+pub use report::{Machine, Summary, random_instances, random_table, regrets, summarize};
 
 use crate::check::{CheckOptions, check_trajectory};
 use crate::diffusion::ModelSet;
 use crate::error::{InputError, write_atomic};
-use crate::parquet_io::write_parquet;
+use crate::parquet_io::{list_column, write_parquet};
 use crate::planner::{LibrarySource, PlannerParams, PrimitiveSource, plan};
 use crate::primitive::{PrimitiveLibrary, RolloutConfig, rollout_library};
 use crate::problem::{Problem, generate_instance};
@@ -93,6 +95,13 @@ pub struct Trial {
     pub loop_s: f64,
     /// Time spent sampling primitives from the models before the loop (s); 0 for the baseline.
     pub inference_s: f64,
+    /// When each accepted solution was found (s since the loop started), in order: the anytime
+    /// curves of `anytime.svg`.
+    #[serde(default)]
+    pub solution_times_s: Vec<f64>,
+    /// The cost of each accepted solution (s), in the same order.
+    #[serde(default)]
+    pub solution_costs: Vec<f64>,
 }
 
 impl Trial {
@@ -100,6 +109,32 @@ impl Trial {
     /// end-to-end duration a user waits for.
     pub fn duration_with_sampling_s(&self) -> Option<f64> {
         self.duration_s.map(|d| d + self.inference_s)
+    }
+}
+
+/// A trial of the default setting on random instance `instance` that found `found` (time in
+/// the loop, cost) after `inference_s` of sampling: for the report's and plots' tests.
+#[cfg(test)]
+fn test_trial(instance: &str, arm: Arm, found: &[(f64, f64)], inference_s: f64) -> Trial {
+    Trial {
+        table: "random".into(),
+        setting: "default".into(),
+        primitives0: 100,
+        delta0: 0.5,
+        instance: instance.into(),
+        trial: 0,
+        arm,
+        solved: !found.is_empty(),
+        duration_s: found.first().map(|f| f.0),
+        first_cost: found.first().map(|f| f.1),
+        best_cost: found.iter().map(|f| f.1).reduce(f64::min),
+        solutions: found.len(),
+        rejected: 0,
+        iterations: 1,
+        loop_s: 1.0,
+        inference_s,
+        solution_times_s: found.iter().map(|f| f.0).collect(),
+        solution_costs: found.iter().map(|f| f.1).collect(),
     }
 }
 
@@ -353,6 +388,10 @@ pub fn run(config: &BenchConfig, out: &Path, progress: bool) -> anyhow::Result<B
         &out.join("regret.svg"),
         report::regret_svg(&trials)?.as_bytes(),
     )?;
+    write_atomic(
+        &out.join("anytime.svg"),
+        anytime::anytime_svg(&trials, config.planner.time_limit_s)?.as_bytes(),
+    )?;
     Ok(BenchRun {
         out: out.to_path_buf(),
         processed: pending.len(),
@@ -455,6 +494,8 @@ impl UnitContext<'_> {
             iterations: outcome.iterations.len(),
             loop_s: outcome.time_s,
             inference_s,
+            solution_times_s: accepted.iter().map(|s| s.time_s).collect(),
+            solution_costs: accepted.iter().map(|s| s.cost).collect(),
         }
     }
 }
@@ -533,6 +574,8 @@ fn write_results(trials: &[Trial], path: &Path) -> anyhow::Result<()> {
                     .map(Trial::duration_with_sampling_s)
                     .collect::<Vec<_>>(),
             ),
+            list_column("solution_times_s", trials, |t| &t.solution_times_s),
+            list_column("solution_costs", trials, |t| &t.solution_costs),
         ],
     )?;
     write_parquet(frame, path)?;

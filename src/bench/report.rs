@@ -228,13 +228,12 @@ pub fn markdown(
         spread(&inference, 2),
         rejected
     ));
-    let random: Vec<&Summary> = summaries.iter().filter(|s| s.table == "random").collect();
-    if !random.is_empty() {
+    if summaries.iter().any(|s| s.table == "random") {
         out.push_str(&format!(
             "## Random instances ({} instances × {} trials per arm and setting)\n\n",
             config.instances, config.trials
         ));
-        out.push_str(&table(&random, "setting"));
+        out.push_str(&random_table(summaries));
         out.push('\n');
     }
     let canonical: Vec<&Summary> = summaries
@@ -258,6 +257,16 @@ pub fn markdown(
         out.push_str(&table(&per_instance.iter().collect::<Vec<_>>(), "instance"));
     }
     out
+}
+
+/// The main table: both arms on the random instances, one row per setting (pooled over the
+/// instances); empty when the bench has no random instances.
+pub fn random_table(summaries: &[Summary]) -> String {
+    let random: Vec<&Summary> = summaries.iter().filter(|s| s.table == "random").collect();
+    if random.is_empty() {
+        return String::new();
+    }
+    table(&random, "setting")
 }
 
 /// One row per random instance with the default setting: where the arms differ.
@@ -429,24 +438,9 @@ mod tests {
     use super::*;
 
     fn trial(instance: &str, arm: Arm, duration: Option<f64>, cost: f64) -> Trial {
-        Trial {
-            table: "random".into(),
-            setting: "default".into(),
-            primitives0: 100,
-            delta0: 0.5,
-            instance: instance.into(),
-            trial: 0,
-            arm,
-            solved: duration.is_some(),
-            duration_s: duration,
-            first_cost: duration.map(|_| cost),
-            best_cost: duration.map(|_| cost),
-            solutions: usize::from(duration.is_some()),
-            rejected: 0,
-            iterations: 1,
-            loop_s: 1.0,
-            inference_s: if arm == Arm::Model { 0.1 } else { 0.0 },
-        }
+        let found: Vec<(f64, f64)> = duration.map(|d| (d, cost)).into_iter().collect();
+        let inference_s = if arm == Arm::Model { 0.1 } else { 0.0 };
+        super::super::test_trial(instance, arm, &found, inference_s)
     }
 
     #[test]

@@ -91,6 +91,24 @@ pub struct RunSummary {
     pub wall_s: f64,
 }
 
+impl RunSummary {
+    /// One line for the log about the dataset `name` in `out`.
+    pub fn describe(&self, name: &str, out: &Path) -> String {
+        format!(
+            "dataset {name}: planned on {} instances ({} solved) in {:.1} s, {} already done{}",
+            self.processed,
+            self.solved,
+            self.wall_s,
+            self.skipped,
+            if self.merged {
+                format!("; wrote {}", out.display())
+            } else {
+                "; other shards still pending: run `dbtrain dataset merge` when all are done".into()
+            }
+        )
+    }
+}
+
 fn part_path(out: &Path, index: usize) -> PathBuf {
     out.join("parts").join(format!("{index:06}.msgpack"))
 }

@@ -1,5 +1,6 @@
-//! The diffusion `PrimitiveSource`: primitives sampled for the problem at hand, before the loop
-//! starts, from one model per primitive length.
+//! The diffusion `PrimitiveSource`: primitives sampled for the problem at hand from one model
+//! per primitive length — a few times n₀ before the loop starts, more when an iteration needs
+//! them.
 
 use std::path::Path;
 use std::sync::Arc;
@@ -23,7 +24,8 @@ pub struct ModelSet {
     /// (length, model, fraction of the primitives it contributes).
     models: Vec<(usize, Ddpm, f64)>,
     conditions: Vec<Condition>,
-    /// The cache holds this many times n₀ primitives (the paper's 5·L).
+    /// Primitives sampled before the loop, as a multiple of n₀ (the paper's 5·L samples them
+    /// all up front; here later iterations sample what they need beyond these).
     cache_factor: usize,
     /// Network evaluations per sample (None: each model's T).
     sampling_steps: Option<usize>,
@@ -102,37 +104,22 @@ impl ModelSet {
         }
     }
 
-    /// Samples `cache_factor`·n₀ primitives for `problem`: each model its fraction, asked for a
-    /// best-cost solution with windows spread evenly over rel_loc ∈ [0, 1], in an order where every
-    /// prefix covers what the models propose (dispersion order per length, as the baseline
-    /// library) and mixes the lengths by their fractions (to within one primitive per length). Samples that
-    /// leave the state bounds are redrawn (a few rounds at most, so a model that rarely decodes gives
-    /// fewer primitives rather than a hang). Measures how long all this took.
-    pub fn source(&self, problem: &Problem, n0: usize, seed: u64) -> DiffusionSource {
+    /// A source for `problem` that samples `cache_factor`·n₀ primitives now, before the loop
+    /// (timed: `inference_s`), and more whenever an iteration asks for more than it holds (that
+    /// time falls inside the loop, so the loop's durations count it).
+    pub fn source(&self, problem: &Problem, n0: usize, seed: u64) -> DiffusionSource<'_> {
         let clock = Instant::now();
-        let features = ProblemFeatures::of(problem);
-        let total = self.cache_factor.max(1) * n0.max(1);
-        let mut keyed: Vec<(f64, Primitive)> = Vec::with_capacity(total);
-        let mut order_rng = rng_for(derive_seed(seed, &[u64::MAX]), 0);
-        for (slot, (length, model, fraction)) in self.models.iter().enumerate() {
-            let wanted = (fraction * total as f64).round() as usize;
-            let mut rng = rng_for(derive_seed(seed, &[slot as u64]), 0);
-            let decoded = self.sample_decoded(model, *length, &features, wanted, &mut rng);
-            // Ordered like the baseline library (greedy max-min dispersion), so that the first
-            // n_i cover the model's support instead of repeating its modes; a stratified key
-            // (k + u)/n per length then makes every prefix of the sorted cache a mix.
-            let ordered = order_by_dispersion(self.robot.as_ref(), decoded, wanted);
-            let n = ordered.len();
-            for (k, primitive) in ordered.into_iter().enumerate() {
-                let key = (k as f64 + order_rng.random::<f64>()) / n as f64;
-                keyed.push((key, primitive));
-            }
-        }
-        keyed.sort_by(|a, b| a.0.total_cmp(&b.0));
-        DiffusionSource {
-            cache: keyed.into_iter().map(|(_, p)| p).collect(),
-            inference_s: clock.elapsed().as_secs_f64(),
-        }
+        let mut source = DiffusionSource {
+            models: self,
+            features: ProblemFeatures::of(problem),
+            seed,
+            batches: 0,
+            cache: Vec::new(),
+            inference_s: 0.0,
+        };
+        source.extend(self.cache_factor.max(1) * n0.max(1));
+        source.inference_s = clock.elapsed().as_secs_f64();
+        source
     }
 
     /// At least `wanted` decoded primitives of one model where a few rounds of sampling give them,
@@ -175,15 +162,21 @@ impl ModelSet {
     }
 }
 
-/// Primitives sampled for one problem; iteration i gets the first n_i of them.
-pub struct DiffusionSource {
+/// Primitives sampled for one problem; iteration i gets the first n_i of them, sampled when
+/// first needed.
+pub struct DiffusionSource<'a> {
+    models: &'a ModelSet,
+    features: ProblemFeatures,
+    seed: u64,
+    /// Sampling batches so far (each draws from its own random streams).
+    batches: u64,
     cache: Vec<Primitive>,
-    /// Time spent sampling and decoding (s): reported apart from planning time.
+    /// Time spent sampling and decoding before the loop (s): reported apart from planning time.
     pub inference_s: f64,
 }
 
-impl DiffusionSource {
-    /// Number of cached primitives.
+impl DiffusionSource<'_> {
+    /// Number of primitives sampled so far.
     pub fn len(&self) -> usize {
         self.cache.len()
     }
@@ -192,10 +185,47 @@ impl DiffusionSource {
     pub fn is_empty(&self) -> bool {
         self.cache.is_empty()
     }
+
+    /// Samples about `count` more primitives: each model its fraction, asked for a best-cost
+    /// solution with windows spread evenly over rel_loc ∈ [0, 1], in an order where every
+    /// prefix of the batch covers what the models propose (dispersion order per length, as the
+    /// baseline library) and mixes the lengths by their fractions (to within one primitive per
+    /// length). Samples that leave the state bounds are redrawn (a few rounds at most, so a
+    /// model that rarely decodes gives fewer primitives rather than a hang).
+    fn extend(&mut self, count: usize) {
+        let models = self.models;
+        let batch = self.batches;
+        self.batches += 1;
+        let mut keyed: Vec<(f64, Primitive)> = Vec::with_capacity(count);
+        let mut order_rng = rng_for(derive_seed(self.seed, &[u64::MAX, batch]), 0);
+        for (slot, (length, model, fraction)) in models.models.iter().enumerate() {
+            let wanted = (fraction * count as f64).round() as usize;
+            let mut rng = rng_for(derive_seed(self.seed, &[slot as u64, batch]), 0);
+            let decoded = models.sample_decoded(model, *length, &self.features, wanted, &mut rng);
+            // Ordered like the baseline library (greedy max-min dispersion), so that the first
+            // n_i cover the model's support instead of repeating its modes; a stratified key
+            // (k + u)/n per length then makes every prefix of the sorted batch a mix.
+            let ordered = order_by_dispersion(models.robot.as_ref(), decoded, wanted);
+            let n = ordered.len();
+            for (k, primitive) in ordered.into_iter().enumerate() {
+                let key = (k as f64 + order_rng.random::<f64>()) / n as f64;
+                keyed.push((key, primitive));
+            }
+        }
+        keyed.sort_by(|a, b| a.0.total_cmp(&b.0));
+        self.cache.extend(keyed.into_iter().map(|(_, p)| p));
+    }
 }
 
-impl PrimitiveSource for DiffusionSource {
+/// Sampling batches per problem at most: a model that decodes too few samples to fill an
+/// iteration is not asked again and again.
+const MAX_BATCHES: u64 = 16;
+
+impl PrimitiveSource for DiffusionSource<'_> {
     fn primitives(&mut self, _iteration: usize, count: usize) -> Vec<Primitive> {
+        if count > self.cache.len() && self.batches < MAX_BATCHES {
+            self.extend(count - self.cache.len());
+        }
         self.cache[..count.min(self.cache.len())].to_vec()
     }
 

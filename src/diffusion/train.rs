@@ -129,7 +129,8 @@ pub struct SamplingConfig {
     /// Fraction p_n of the primitives from each length's model (same order as `lengths`);
     /// empty: equal shares.
     pub fractions: Vec<f64>,
-    /// Primitives sampled before the loop, as a multiple of n₀ (the paper's 5).
+    /// Primitives sampled before the loop, as a multiple of n₀ (the paper's 5); an iteration
+    /// that needs more than there are samples the rest when it starts.
     pub cache_factor: usize,
     /// Network evaluations per sample (strided sampling over the model's T steps, at least 2);
     /// None: all T, the paper's ancestral sampling. Fewer is proportionally faster; what it
@@ -404,9 +405,9 @@ struct Validation {
 }
 
 impl Validation {
-    fn trials(
+    fn trials<'a>(
         &self,
-        mut source: impl FnMut(&Problem, u64) -> Box<dyn PrimitiveSource>,
+        mut source: impl FnMut(&Problem, u64) -> Box<dyn PrimitiveSource + 'a>,
     ) -> Vec<Trial> {
         let mut trials = Vec::new();
         for (instance, problem) in self.problems.iter().enumerate() {
@@ -496,6 +497,25 @@ pub struct TrainSummary {
     pub evaluation_s: f64,
     /// Wall time of this run (s).
     pub wall_s: f64,
+}
+
+impl TrainSummary {
+    /// One line for the log: epochs, time, throughput, the best score against the baseline's.
+    pub fn describe(&self) -> String {
+        let best = self
+            .best
+            .map(|(score, epoch)| format!("best score {score:.2} at epoch {epoch}"))
+            .unwrap_or_else(|| "no score yet".into());
+        format!(
+            "trained {} epochs in {:.1} s ({:.0} samples/s in gradient steps, {:.1} s in planner evaluations); {best}, baseline {:.2}; wrote {}",
+            self.epochs,
+            self.wall_s,
+            self.samples_per_s,
+            self.evaluation_s,
+            self.baseline_score,
+            self.run.display()
+        )
+    }
 }
 
 /// A training stopped because a model's loss stopped being a number: a setting to change (the
