@@ -406,13 +406,32 @@ pub fn dataset(
 }
 
 /// `dbtrain train`: trains (or resumes) the models of a training config in `out` (default
-/// `runs/<name>/`).
-pub fn train(config: &Path, out: Option<&Path>, seed: Option<u64>) -> anyhow::Result<()> {
+/// `runs/<name>/`), and copies its shipped part to `ship_to` when given.
+pub fn train(
+    config: &Path,
+    out: Option<&Path>,
+    seed: Option<u64>,
+    ship_to: Option<&Path>,
+) -> anyhow::Result<()> {
     let mut config = crate::diffusion::TrainConfig::load(config)?;
     config.seed = seed.unwrap_or(config.seed);
     let run = out.map_or_else(|| config.run_dir(), Path::to_path_buf);
+    if let Some(to) = ship_to
+        && to.exists()
+    {
+        anyhow::bail!("--ship-to: {} exists; ship into a new folder", to.display());
+    }
     let summary = crate::diffusion::train(&config, &run, true)?;
     eprintln!("{}", summary.describe());
+    if let Some(to) = ship_to {
+        let bytes = crate::diffusion::ship(&run, to)?;
+        eprintln!(
+            "shipped the best epoch of {} to {} ({:.1} MB)",
+            run.display(),
+            to.display(),
+            bytes as f64 / 1e6
+        );
+    }
     Ok(())
 }
 

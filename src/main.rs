@@ -192,6 +192,11 @@ enum Command {
         /// Replaces the config's `seed`, from which every random choice of the job flows.
         #[arg(long)]
         seed: Option<u64>,
+        /// After training, copy what a repository ships into this new folder: the best epoch's
+        /// weights, the config, progress, metrics and plot; no optimizer state, no other epoch.
+        /// `train` on the shipped folder goes on from the best epoch's weights.
+        #[arg(long, value_name = "DIR")]
+        ship_to: Option<PathBuf>,
     },
     /// Search training hyperparameters by successive halving (paper §VI): trial configs drawn
     /// from a space around a base training config, each trained for a few epochs and scored by
@@ -374,8 +379,13 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
             dbtrain::commands::dataset(action, &config, out.as_deref(), seed, shard)?;
             Ok(ExitCode::SUCCESS)
         }
-        Command::Train { config, out, seed } => {
-            dbtrain::commands::train(&config, out.as_deref(), seed)?;
+        Command::Train {
+            config,
+            out,
+            seed,
+            ship_to,
+        } => {
+            dbtrain::commands::train(&config, out.as_deref(), seed, ship_to.as_deref())?;
             Ok(ExitCode::SUCCESS)
         }
         Command::Tune { config, out, seed } => {

@@ -312,3 +312,95 @@ fn every_shipped_train_config_loads() {
         );
     }
 }
+
+#[test]
+fn a_shipped_run_plans_and_trains_on_from_its_best_weights() {
+    let dir = scratch("train_ship");
+    let dataset_dir = dir.join("dataset");
+    let dataset = DatasetConfig::load(&repo("configs/dataset/tiny.toml")).unwrap();
+    dbtrain::dataset::run(&dataset, &dataset_dir, Shard::ALL, false).unwrap();
+    let mut config = TrainConfig::load(&repo("configs/train/tiny.toml")).unwrap();
+    config.dataset = dataset_dir.clone();
+    config.dataset_config = None;
+    let run = dir.join("run");
+    train(&config, &run, false).unwrap();
+    let (last, best) = checkpoint_epochs(&run).unwrap();
+    let best = best.unwrap();
+
+    let shipped = dir.join("shipped");
+    let bytes = dbtrain::diffusion::ship(&run, &shipped).unwrap();
+    assert!(bytes > 0);
+    let error = dbtrain::diffusion::ship(&run, &shipped)
+        .unwrap_err()
+        .to_string();
+    assert!(error.contains("exists"), "{error}");
+    for &length in &config.lengths {
+        let dir = checkpoint_dir(&shipped, length, best);
+        assert!(dir.join("model.bin").is_file() && dir.join("checkpoint.json").is_file());
+        assert!(!dir.join("optimizer.bin").exists(), "no optimizer state");
+        if last != best {
+            assert!(
+                !checkpoint_dir(&shipped, length, last).exists(),
+                "best epoch only"
+            );
+        }
+    }
+    for file in [
+        "config.toml",
+        "state.json",
+        "metrics.parquet",
+        "training.svg",
+    ] {
+        assert!(shipped.join(file).is_file(), "{file}");
+    }
+    // It plans: `plan --model` on the shipped folder samples and plans; what it reports as
+    // solved passes `check` (the tiny models may find nothing: exit 1, never an error).
+    let robot: std::sync::Arc<dyn dbtrain::robot::Robot> =
+        robot_by_name("unicycle1_v0").unwrap().into();
+    ModelSet::load(&shipped, robot).unwrap();
+    let problem = dataset_dir.join("instances/0000.yaml");
+    let out = dir.join("plan.yaml");
+    let (problem, out) = (problem.to_str().unwrap(), out.to_str().unwrap());
+    let plan = dbtrain(&[
+        "plan",
+        "--max-iterations",
+        "2",
+        "--time-limit",
+        "600",
+        "--model",
+        shipped.to_str().unwrap(),
+        "--problem",
+        problem,
+        "--out",
+        out,
+    ]);
+    let stderr = String::from_utf8_lossy(&plan.stderr);
+    assert!(stderr.contains("sampled"), "{stderr}");
+    if plan.status.success() {
+        let check = dbtrain(&["check", "--problem", problem, "--solution", out]);
+        assert!(
+            check.status.success(),
+            "{}",
+            String::from_utf8_lossy(&check.stdout)
+        );
+    } else {
+        assert_eq!(plan.status.code(), Some(1), "{stderr}");
+    }
+
+    // The same config again: nothing to train, not even the dataset is read.
+    let mut elsewhere = config.clone();
+    elsewhere.dataset = dir.join("no dataset here");
+    let again = train(&elsewhere, &shipped, false);
+    assert!(
+        again.is_err(),
+        "a different dataset path is a different config"
+    );
+    let again = train(&config, &shipped, false).unwrap();
+    assert_eq!(again.epochs, last);
+    // More epochs: it goes on from the best epoch's weights.
+    let mut longer = config.clone();
+    longer.training.epochs = last + 10;
+    let extended = train(&longer, &shipped, false).unwrap();
+    assert_eq!(extended.epochs, last + 10);
+    assert_eq!(checkpoint_epochs(&shipped).unwrap().0, last + 10);
+}

@@ -204,6 +204,33 @@ impl Trainer {
         };
         Ok((trainer, file.meta))
     }
+
+    /// Goes on from the weights of the checkpoint in `dir` with a fresh Adam state, counting
+    /// from `epoch`: how a shipped run (its best epoch's weights only, no optimizer state) is
+    /// trained further. Returns it with the saved `meta`.
+    pub fn load_weights(
+        dir: &Path,
+        epoch: usize,
+    ) -> Result<(Trainer, serde_json::Value), CheckpointError> {
+        let (dir, file) = read_checkpoint(dir)?;
+        let model = load_model::<TrainBackend>(&dir, &file, &Default::default())?;
+        let trainer = Trainer {
+            model,
+            optim: AdamConfig::new().init(),
+            schedule: Schedule::new(file.config.schedule, file.config.steps),
+            config: file.config,
+            sample_normalizer: file.sample_normalizer,
+            condition_normalizer: file.condition_normalizer,
+            epoch,
+        };
+        Ok((trainer, file.meta))
+    }
+}
+
+/// True when the checkpoint in `dir` holds an optimizer state (`Trainer::load` can resume it);
+/// a shipped checkpoint has the weights only.
+pub fn has_optimizer_state(dir: &Path) -> bool {
+    dir.join(OPTIM_STEM).with_extension("bin").is_file()
 }
 
 impl Ddpm {

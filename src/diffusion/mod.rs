@@ -17,6 +17,7 @@ mod layout;
 mod model;
 mod normalize;
 mod schedule;
+mod ship;
 mod source;
 mod train;
 
@@ -29,6 +30,7 @@ pub use layout::{
 pub use model::{Denoiser, DenoiserConfig};
 pub use normalize::Normalizer;
 pub use schedule::{Schedule, ScheduleKind};
+pub use ship::ship;
 pub use source::{DiffusionSource, ModelSet};
 pub use train::{
     Diverged, EvaluationConfig, Metric, ModelConfig, SamplingConfig, TrainConfig, TrainSummary,

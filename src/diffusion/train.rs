@@ -739,6 +739,22 @@ pub fn train(config: &TrainConfig, run: &Path, progress: bool) -> anyhow::Result
         &run.join("config.toml"),
         toml::to_string(config)?.as_bytes(),
     )?;
+    if resuming {
+        // Nothing to train: done without the dataset (which a shipped run does not carry).
+        let state: State = serde_json::from_str(&read_text(&state_path)?)
+            .with_context(|| format!("{}: unreadable progress file", state_path.display()))?;
+        if state.epoch >= config.training.epochs {
+            return Ok(TrainSummary {
+                run,
+                epochs: state.epoch,
+                best: state.best_score.zip(state.best_epoch),
+                baseline_score: state.baseline_score,
+                samples_per_s: 0.0,
+                evaluation_s: 0.0,
+                wall_s: clock.elapsed().as_secs_f64(),
+            });
+        }
+    }
     let robot: Arc<dyn Robot> = robot_by_name(&config.robot)?.into();
     let dataset = ensure_dataset(config)?;
     let data = load_data(config, robot.as_ref())?;
@@ -761,11 +777,33 @@ pub fn train(config: &TrainConfig, run: &Path, progress: bool) -> anyhow::Result
             .collect();
         prune_checkpoints(&run, &config.lengths, &keep)?;
     }
+    // A shipped run keeps its best epoch's weights only: it goes on from them with a fresh
+    // optimizer state.
+    let shipped_best = state.best_epoch.filter(|&best| {
+        resuming
+            && best != state.epoch
+            && config.lengths.iter().all(|&length| {
+                let dir = checkpoint_dir(&run, length, best);
+                !checkpoint_dir(&run, length, state.epoch).exists()
+                    && dir.is_dir()
+                    && !super::checkpoint::has_optimizer_state(&dir)
+            })
+    });
+    if let Some(best) = shipped_best {
+        eprintln!(
+            "note: {} keeps the weights of its best epoch ({best}) only, as shipped: training goes on from them after epoch {} with a fresh optimizer state",
+            run.display(),
+            state.epoch
+        );
+    }
     let mut trainers: Vec<Trainer> = Vec::with_capacity(data.len());
     for d in &data {
         let trainer = if resuming {
-            let dir = checkpoint_dir(&run, d.length, state.epoch);
-            let (trainer, meta) = Trainer::load(&dir)?;
+            let dir = checkpoint_dir(&run, d.length, shipped_best.unwrap_or(state.epoch));
+            let (trainer, meta) = match shipped_best {
+                Some(_) => Trainer::load_weights(&dir, state.epoch)?,
+                None => Trainer::load(&dir)?,
+            };
             check_meta(&meta, robot.name(), d.length, &dir)?;
             trainer
         } else {
