@@ -162,9 +162,11 @@ pub fn summary(quickstart: &Quickstart, out: &Path) -> String {
             train.baseline_score
         ),
         Some((score, epoch)) => format!(
-            "Validation: at this scale the models do not beat the baseline (best {score:.2} at epoch \
-             {epoch} against {:.2}). The full configs (configs/train/<robot>.toml: a dataset of \
-             1000–2000 instances, 100 epochs) are what the README's results come from.\n",
+            "Validation: at this scale the models do not beat the baseline's score (best {score:.2} \
+             at epoch {epoch} against {:.2}; the score weighs success, end-to-end duration and cost \
+             on 10 validation instances). The shipped default models (runs/unicycle1_v0, from \
+             configs/train/unicycle1_v0.toml: 2000 instances, 100 epochs) and their held-out \
+             bench are in the README's Results.\n",
             train.baseline_score
         ),
         None => "Validation: no score was taken.\n".into(),

@@ -502,6 +502,19 @@ pub struct TrainSummary {
 impl TrainSummary {
     /// One line for the log: epochs, time, throughput, the best score against the baseline's.
     pub fn describe(&self) -> String {
+        if self.samples_per_s == 0.0 && self.evaluation_s == 0.0 {
+            return format!(
+                "nothing to train: {} holds {} epochs{}",
+                self.run.display(),
+                self.epochs,
+                self.best
+                    .map(|(score, epoch)| format!(
+                        ", best score {score:.2} at epoch {epoch} (baseline {:.2})",
+                        self.baseline_score
+                    ))
+                    .unwrap_or_default()
+            );
+        }
         let best = self
             .best
             .map(|(score, epoch)| format!("best score {score:.2} at epoch {epoch}"))
