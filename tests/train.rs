@@ -23,15 +23,21 @@ fn losses(run: &std::path::Path) -> Vec<f64> {
         .collect()
 }
 
-#[test]
-fn tiny_training_checkpoints_resumes_and_feeds_the_planner() {
-    let dir = scratch("train");
+/// The tiny dataset built in `dir/dataset` and the tiny training config that reads it.
+fn tiny_dataset_and_config(dir: &std::path::Path) -> (std::path::PathBuf, TrainConfig) {
     let dataset_dir = dir.join("dataset");
     let dataset = DatasetConfig::load(&repo("configs/dataset/tiny.toml")).unwrap();
     dbtrain::dataset::run(&dataset, &dataset_dir, Shard::ALL, false).unwrap();
     let mut config = TrainConfig::load(&repo("configs/train/tiny.toml")).unwrap();
     config.dataset = dataset_dir.clone();
     config.dataset_config = None;
+    (dataset_dir, config)
+}
+
+#[test]
+fn tiny_training_checkpoints_resumes_and_feeds_the_planner() {
+    let dir = scratch("train");
+    let (dataset_dir, config) = tiny_dataset_and_config(&dir);
 
     // 20 epochs at once, and 10 + 10 with a resume in between: the same losses, bit for bit.
     let whole = dir.join("whole");
@@ -316,12 +322,7 @@ fn every_shipped_train_config_loads() {
 #[test]
 fn a_shipped_run_plans_and_trains_on_from_its_best_weights() {
     let dir = scratch("train_ship");
-    let dataset_dir = dir.join("dataset");
-    let dataset = DatasetConfig::load(&repo("configs/dataset/tiny.toml")).unwrap();
-    dbtrain::dataset::run(&dataset, &dataset_dir, Shard::ALL, false).unwrap();
-    let mut config = TrainConfig::load(&repo("configs/train/tiny.toml")).unwrap();
-    config.dataset = dataset_dir.clone();
-    config.dataset_config = None;
+    let (dataset_dir, config) = tiny_dataset_and_config(&dir);
     let run = dir.join("run");
     train(&config, &run, false).unwrap();
     let (last, best) = checkpoint_epochs(&run).unwrap();
