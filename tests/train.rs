@@ -398,10 +398,25 @@ fn a_shipped_run_plans_and_trains_on_from_its_best_weights() {
     );
     let again = train(&config, &shipped, false).unwrap();
     assert_eq!(again.epochs, last);
-    // More epochs: it goes on from the best epoch's weights.
-    let mut longer = config.clone();
-    longer.training.epochs = last + 10;
-    let extended = train(&longer, &shipped, false).unwrap();
-    assert_eq!(extended.epochs, last + 10);
-    assert_eq!(checkpoint_epochs(&shipped).unwrap().0, last + 10);
+    // A shipped run whose best epoch is also its last (whichever this training gave).
+    let best_is_last = dir.join("best_is_last");
+    copy_dir(&shipped, &best_is_last);
+    let state_path = best_is_last.join("state.json");
+    let mut state: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&state_path).unwrap()).unwrap();
+    state["epoch"] = serde_json::json!(best);
+    let metrics = state["metrics"].as_array().unwrap().clone();
+    state["metrics"] = metrics
+        .into_iter()
+        .filter(|m| m["epoch"].as_u64().unwrap() <= best as u64)
+        .collect();
+    std::fs::write(&state_path, state.to_string()).unwrap();
+    // More epochs: both go on from the best epoch's weights.
+    for (run, from) in [(&shipped, last), (&best_is_last, best)] {
+        let mut longer = config.clone();
+        longer.training.epochs = from + 10;
+        let extended = train(&longer, run, false).unwrap();
+        assert_eq!(extended.epochs, from + 10);
+        assert_eq!(checkpoint_epochs(run).unwrap().0, from + 10);
+    }
 }

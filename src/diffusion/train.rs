@@ -792,12 +792,12 @@ pub fn train(config: &TrainConfig, run: &Path, progress: bool) -> anyhow::Result
     }
     // A shipped run keeps its best epoch's weights only: it goes on from them with a fresh
     // optimizer state.
+    // (The best epoch may be the last one.)
     let shipped_best = state.best_epoch.filter(|&best| {
         resuming
-            && best != state.epoch
             && config.lengths.iter().all(|&length| {
                 let dir = checkpoint_dir(&run, length, best);
-                !checkpoint_dir(&run, length, state.epoch).exists()
+                (best == state.epoch || !checkpoint_dir(&run, length, state.epoch).exists())
                     && dir.is_dir()
                     && !super::checkpoint::has_optimizer_state(&dir)
             })
