@@ -7,7 +7,11 @@ mod common;
 use common::{dbtrain, repo};
 
 /// The shipped runs and a canonical problem of their robot.
-const SHIPPED: [(&str, &str); 2] = [("unicycle1_v0", "bugtrap_0"), ("unicycle2_v0", "kink_0")];
+const SHIPPED: [(&str, &str); 3] = [
+    ("unicycle1_v0", "bugtrap_0"),
+    ("unicycle2_v0", "kink_0"),
+    ("car1_v0", "bugtrap_0"),
+];
 
 #[test]
 fn every_shipped_model_plans_a_canonical_problem_feasibly() {
