@@ -11,7 +11,8 @@
 
 use std::time::Instant;
 
-use dbtrain::diffusion::{TrainConfig, Trainer, condition_len, sample_len};
+use dbtrain::diffusion::Trainer;
+use dbtrain::learn::{TrainConfig, condition_len, sample_len};
 use dbtrain::planner::default_params;
 use dbtrain::robot::robot_by_name;
 use dbtrain::seed::rng_for;

@@ -234,7 +234,7 @@ pub fn plan(args: &PlanArgs) -> anyhow::Result<bool> {
             if args.primitives.is_some() || args.search_only {
                 anyhow::bail!("--model: cannot be combined with --primitives or --search-only");
             }
-            let mut models = crate::diffusion::ModelSet::load(run, problem.robot.clone())?;
+            let mut models = crate::learn::ModelSet::load(run, problem.robot.clone())?;
             if let Some(steps) = args.sampling_steps {
                 if steps < 2 {
                     anyhow::bail!("--sampling-steps: must be at least 2, not {steps}");
@@ -413,7 +413,7 @@ pub fn train(
     seed: Option<u64>,
     ship_to: Option<&Path>,
 ) -> anyhow::Result<()> {
-    let mut config = crate::diffusion::TrainConfig::load(config)?;
+    let mut config = crate::learn::TrainConfig::load(config)?;
     config.seed = seed.unwrap_or(config.seed);
     let run = out.map_or_else(|| config.run_dir(), Path::to_path_buf);
     if let Some(to) = ship_to
@@ -421,10 +421,10 @@ pub fn train(
     {
         anyhow::bail!("--ship-to: {} exists; ship into a new folder", to.display());
     }
-    let summary = crate::diffusion::train(&config, &run, true)?;
+    let summary = crate::learn::train(&config, &run, true)?;
     eprintln!("{}", summary.describe());
     if let Some(to) = ship_to {
-        let bytes = crate::diffusion::ship(&run, to)?;
+        let bytes = crate::learn::ship(&run, to)?;
         eprintln!(
             "shipped the best epoch of {} to {} ({:.1} MB)",
             run.display(),

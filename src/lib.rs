@@ -6,8 +6,9 @@
 //! files, collision world, random instances), `check` (the feasibility judge), `primitive`
 //! (libraries: rollouts, boundary value problems, files), `search` (db-A*), `trajopt` (the
 //! repair of search results), `planner` (the kMP-db-A* loop), `dataset` (solved random
-//! instances cut into training rows), `diffusion` (the conditioned DDPMs, their training and the
-//! diffusion `PrimitiveSource`), `bench` (baseline vs model), `tune` (successive halving),
+//! instances cut into training rows), `diffusion` (the robot-free core of the conditioned
+//! DDPMs), `learn` (what ties them to planning: the training job, its evaluation, the diffusion
+//! `PrimitiveSource`), `trial` (one planner run of an arm, judged by `check`), `bench` (baseline vs model), `tune` (successive halving),
 //! `quickstart` (the pipeline at small scale), `render` (pictures); `seed`,
 //! `stats`, `progress`, `parquet_io` and `error` are shared plumbing, and `commands` and
 //! `cli_instances` hold the work of the CLI commands.
@@ -21,6 +22,7 @@ pub mod corpus;
 pub mod dataset;
 pub mod diffusion;
 pub mod error;
+pub mod learn;
 pub mod parquet_io;
 pub mod parts;
 pub mod planner;
@@ -34,4 +36,5 @@ pub mod search;
 pub mod seed;
 pub mod stats;
 pub mod trajopt;
+pub mod trial;
 pub mod tune;

@@ -11,7 +11,7 @@ use anyhow::Context;
 
 use crate::bench::{BenchConfig, BenchRun};
 use crate::dataset::{DatasetConfig, Shard};
-use crate::diffusion::{TrainConfig, TrainSummary};
+use crate::learn::{TrainConfig, TrainSummary};
 
 /// The embedded stage configs, as in `configs/quickstart/`.
 const DATASET_TOML: &str = include_str!("../configs/quickstart/dataset.toml");
@@ -120,7 +120,7 @@ pub fn run(out: &Path, seed: u64, progress: bool) -> anyhow::Result<Quickstart> 
         t.evaluation.every,
         model_dir(out).display()
     ));
-    let train = crate::diffusion::train(t, &model_dir(out), progress).context("training stage")?;
+    let train = crate::learn::train(t, &model_dir(out), progress).context("training stage")?;
     heading(format!("      {}", train.describe()));
     stage_s[1] = clock.elapsed().as_secs_f64();
 

@@ -6,7 +6,7 @@ mod common;
 
 use common::{dbtrain, repo, scratch};
 use dbtrain::dataset::{DatasetConfig, Shard};
-use dbtrain::diffusion::{TrainConfig, train};
+use dbtrain::learn::{TrainConfig, train};
 use polars::prelude::*;
 
 /// (instance, setting, trial, arm, solved, first cost, best cost, iterations) of every trial:

@@ -5,7 +5,7 @@ mod common;
 
 use common::{dbtrain, repo, scratch};
 use dbtrain::dataset::{DatasetConfig, Shard};
-use dbtrain::diffusion::{ModelSet, TrainConfig, checkpoint_dir, checkpoint_epochs, train};
+use dbtrain::learn::{ModelSet, TrainConfig, checkpoint_dir, checkpoint_epochs, train};
 use dbtrain::problem::Problem;
 use dbtrain::robot::robot_by_name;
 use polars::prelude::*;
@@ -329,9 +329,9 @@ fn a_shipped_run_plans_and_trains_on_from_its_best_weights() {
     let best = best.unwrap();
 
     let shipped = dir.join("shipped");
-    let bytes = dbtrain::diffusion::ship(&run, &shipped).unwrap();
+    let bytes = dbtrain::learn::ship(&run, &shipped).unwrap();
     assert!(bytes > 0);
-    let error = dbtrain::diffusion::ship(&run, &shipped)
+    let error = dbtrain::learn::ship(&run, &shipped)
         .unwrap_err()
         .to_string();
     assert!(error.contains("exists"), "{error}");

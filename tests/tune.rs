@@ -6,7 +6,7 @@ mod common;
 
 use common::{dbtrain, repo, scratch};
 use dbtrain::dataset::{DatasetConfig, Shard};
-use dbtrain::diffusion::{TrainConfig, checkpoint_epochs};
+use dbtrain::learn::{TrainConfig, checkpoint_epochs};
 
 /// A tune config in `dir` around the tiny training config on a freshly built tiny dataset, with
 /// the tiny tune config's text changed by `edit`.

@@ -22,95 +22,24 @@ use polars::prelude::{Column, DataFrame};
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
+pub use crate::trial::{Arm, Trial};
 pub use config::{BenchConfig, Setting, Sweep};
 pub use report::{Machine, Summary, random_instances, random_table, regrets, summarize};
 
-use crate::check::{CheckOptions, check_trajectory};
-use crate::diffusion::ModelSet;
 use crate::error::{InputError, write_atomic};
+use crate::learn::ModelSet;
 use crate::parquet_io::{list_column, write_parquet};
-use crate::planner::{LibrarySource, PlannerParams, PrimitiveSource, plan};
+use crate::planner::{LibrarySource, PlannerParams, PrimitiveSource};
 use crate::primitive::{PrimitiveLibrary, RolloutConfig, rollout_library};
 use crate::problem::{Problem, generate_instance};
 use crate::progress;
 use crate::seed::{Fingerprint, derive_seed, stable_hash_bytes};
+use crate::trial::{TrialLabel, run_trial};
 
 /// Purposes of derived seeds, so that no two random choices share a stream.
 const LIBRARY_SEED: u64 = 1;
 const PLAN_SEED: u64 = 2;
 const MODEL_SEED: u64 = 3;
-
-/// Which primitives a trial planned with.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "snake_case")]
-pub enum Arm {
-    /// A random rollout library (coverage order).
-    Baseline,
-    /// Primitives sampled from the run's diffusion models for the problem.
-    Model,
-}
-
-impl Arm {
-    /// The arm's name in tables and files.
-    pub fn name(self) -> &'static str {
-        match self {
-            Arm::Baseline => "baseline",
-            Arm::Model => "model",
-        }
-    }
-}
-
-/// One planner run of the bench, as stored in its part file and in `results.parquet`.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct Trial {
-    /// `random` or `canonical`.
-    pub table: String,
-    /// The setting's label (e.g. `default`, `primitives0=200`, `delta0=0.3`).
-    pub setting: String,
-    /// n₀ of the trial.
-    pub primitives0: usize,
-    /// δ₀ of the trial.
-    pub delta0: f64,
-    /// Random instance index (`0003`) or canonical file stem.
-    pub instance: String,
-    /// Trial index (the same planner seed for both arms).
-    pub trial: usize,
-    /// Which primitives.
-    pub arm: Arm,
-    /// True when a solution that `check` accepts was found in the time limit.
-    pub solved: bool,
-    /// Time to the first accepted solution (s): the planning loop only, not the inference.
-    pub duration_s: Option<f64>,
-    /// Cost of the first accepted solution (s).
-    pub first_cost: Option<f64>,
-    /// Cost of the best accepted solution (s).
-    pub best_cost: Option<f64>,
-    /// Solutions the planner reported.
-    pub solutions: usize,
-    /// Of those, the ones `check` rejected (they count as not found).
-    pub rejected: usize,
-    /// Planner iterations.
-    pub iterations: usize,
-    /// Wall time of the planning loop (s).
-    pub loop_s: f64,
-    /// Time spent sampling primitives from the models before the loop (s); 0 for the baseline.
-    pub inference_s: f64,
-    /// When each accepted solution was found (s since the loop started), in order: the anytime
-    /// curves of `anytime.svg`.
-    #[serde(default)]
-    pub solution_times_s: Vec<f64>,
-    /// The cost of each accepted solution (s), in the same order.
-    #[serde(default)]
-    pub solution_costs: Vec<f64>,
-}
-
-impl Trial {
-    /// Time to the first accepted solution with the sampling before the loop added (s): the
-    /// end-to-end duration a user waits for.
-    pub fn duration_with_sampling_s(&self) -> Option<f64> {
-        self.duration_s.map(|d| d + self.inference_s)
-    }
-}
 
 /// A trial of the default setting on random instance `instance` that found `found` (time in
 /// the loop, cost) after `inference_s` of sampling: for the report's and plots' tests.
@@ -419,36 +348,18 @@ impl UnitContext<'_> {
         let mut trials = Vec::with_capacity(2 * self.config.trials);
         for t in 0..self.config.trials {
             let mut baseline = LibrarySource::new(self.libraries[t].clone());
-            trials.push(self.trial(
-                instance,
-                setting,
-                &params,
-                t,
-                Arm::Baseline,
-                &mut baseline,
-                0.0,
-            ));
+            trials.push(self.trial(instance, setting, &params, t, Arm::Baseline, &mut baseline));
             let mut sampled = models.source(
                 &instance.problem,
                 params.primitives,
                 derive_seed(self.config.seed, &[MODEL_SEED, t as u64]),
             );
-            let inference_s = sampled.inference_s;
-            trials.push(self.trial(
-                instance,
-                setting,
-                &params,
-                t,
-                Arm::Model,
-                &mut sampled,
-                inference_s,
-            ));
+            trials.push(self.trial(instance, setting, &params, t, Arm::Model, &mut sampled));
         }
         trials
     }
 
-    /// Plans once and judges every reported solution independently with `check`.
-    #[allow(clippy::too_many_arguments)]
+    /// One trial of `arm` with primitives from `source`.
     fn trial(
         &self,
         instance: &Instance,
@@ -457,46 +368,16 @@ impl UnitContext<'_> {
         t: usize,
         arm: Arm,
         source: &mut dyn PrimitiveSource,
-        inference_s: f64,
     ) -> Trial {
-        let problem = &instance.problem;
-        let seed = derive_seed(self.config.seed, &[PLAN_SEED, t as u64]);
-        let outcome = plan(problem, source, params, seed);
-        let world = problem.world();
-        let accepted: Vec<_> = outcome
-            .solutions
-            .iter()
-            .filter(|s| {
-                check_trajectory(
-                    problem,
-                    &world,
-                    &s.states,
-                    &s.actions,
-                    &CheckOptions::default(),
-                )
-                .feasible
-            })
-            .collect();
-        Trial {
+        let label = TrialLabel {
             table: instance.table.to_string(),
             setting: setting_label(setting),
-            primitives0: params.primitives,
-            delta0: params.delta,
             instance: instance.name.clone(),
             trial: t,
             arm,
-            solved: !accepted.is_empty(),
-            duration_s: accepted.first().map(|s| s.time_s),
-            first_cost: accepted.first().map(|s| s.cost),
-            best_cost: accepted.iter().map(|s| s.cost).reduce(f64::min),
-            solutions: outcome.solutions.len(),
-            rejected: outcome.solutions.len() - accepted.len(),
-            iterations: outcome.iterations.len(),
-            loop_s: outcome.time_s,
-            inference_s,
-            solution_times_s: accepted.iter().map(|s| s.time_s).collect(),
-            solution_costs: accepted.iter().map(|s| s.cost).collect(),
-        }
+        };
+        let seed = derive_seed(self.config.seed, &[PLAN_SEED, t as u64]);
+        run_trial(&instance.problem, source, params, seed, label)
     }
 }
 

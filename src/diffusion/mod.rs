@@ -1,6 +1,7 @@
 //! Conditioned diffusion models (DDPM, Ho et al. 2020; paper §IV.C): learns p(sample | condition)
-//! for fixed-size f32 vectors and samples from it. Knows nothing about robots or datasets: the
-//! caller lays out samples and conditions and checks the checkpoint's `meta`.
+//! for fixed-size f32 vectors and samples from it. Knows nothing about robots, problems, planners
+//! or datasets (it imports none of them): `learn` lays out samples and conditions, runs the
+//! training job and checks the checkpoint's `meta`.
 //!
 //! Parts: `schedule` (β, α, ᾱ, forward noising), `normalize` (z-scores), `model` (the MLP
 //! ε-predictor), `ddpm` (training with Adam, ancestral sampling) and `checkpoint` (atomic save,
@@ -13,29 +14,15 @@
 
 mod checkpoint;
 mod ddpm;
-mod layout;
 mod model;
 mod normalize;
 mod schedule;
-mod ship;
-mod source;
-mod train;
 
-pub use checkpoint::CheckpointError;
+pub use checkpoint::{CheckpointError, has_optimizer_state};
 pub use ddpm::{DataError, Ddpm, Trainer};
-pub use layout::{
-    Condition, ConditionValues, PAPER_CONDITIONS, ProblemFeatures, condition_len, decode_sample,
-    row_condition, row_sample, sample_len,
-};
 pub use model::{Denoiser, DenoiserConfig};
 pub use normalize::Normalizer;
 pub use schedule::{Schedule, ScheduleKind};
-pub use ship::ship;
-pub use source::{DiffusionSource, ModelSet};
-pub use train::{
-    Diverged, EvaluationConfig, Metric, ModelConfig, SamplingConfig, TrainConfig, TrainSummary,
-    TrainingConfig, Trial, check_meta, checkpoint_dir, checkpoint_epochs, score, train,
-};
 
 /// The backend for sampling: burn's ndarray CPU backend with f32 (single-threaded as built).
 pub type InferenceBackend = burn::backend::NdArray<f32>;

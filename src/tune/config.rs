@@ -6,8 +6,9 @@ use std::path::{Path, PathBuf};
 use rand::seq::IndexedRandom;
 use serde::{Deserialize, Serialize};
 
-use crate::diffusion::{Condition, ScheduleKind, TrainConfig};
+use crate::diffusion::ScheduleKind;
 use crate::error::{InputError, check_name, parse_toml, read_text};
+use crate::learn::{Condition, TrainConfig};
 use crate::seed::rng_for;
 
 /// The values each searched field may take; a field left out keeps the base config's value.

@@ -19,8 +19,8 @@ use serde::{Deserialize, Serialize};
 pub use config::{Space, TuneConfig};
 
 use crate::bench::Machine;
-use crate::diffusion::{Diverged, TrainConfig, train};
 use crate::error::{read_text, write_atomic};
+use crate::learn::{Diverged, TrainConfig, train};
 use crate::parquet_io::{list_column, write_parquet};
 use crate::progress;
 use crate::seed::Fingerprint;

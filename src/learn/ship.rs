@@ -9,7 +9,7 @@ use std::path::Path;
 use anyhow::Context;
 
 use super::TrainConfig;
-use super::train::{checkpoint_dir, checkpoint_epochs};
+use super::run::{checkpoint_dir, checkpoint_epochs};
 use crate::error::InputError;
 
 /// The run-level files that are shipped, where the run has them.

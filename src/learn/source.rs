@@ -10,8 +10,9 @@ use anyhow::Context;
 use rand::RngExt;
 use rand_chacha::ChaCha8Rng;
 
+use super::TrainConfig;
 use super::layout::{Condition, ProblemFeatures, condition_len, decode_sample, sample_len};
-use super::{Ddpm, TrainConfig};
+use crate::diffusion::Ddpm;
 use crate::planner::PrimitiveSource;
 use crate::primitive::{Primitive, order_by_dispersion};
 use crate::problem::Problem;
@@ -51,13 +52,13 @@ impl ModelSet {
                 robot.name()
             );
         }
-        let (last, best) = super::train::checkpoint_epochs(run)?;
+        let (last, best) = super::run::checkpoint_epochs(run)?;
         let epoch = best.unwrap_or(last);
         let mut models = Vec::new();
         for (&length, &fraction) in config.lengths.iter().zip(&config.fractions()) {
-            let dir = super::train::checkpoint_dir(run, length, epoch);
+            let dir = super::run::checkpoint_dir(run, length, epoch);
             let (model, meta) = Ddpm::load(&dir)?;
-            super::train::check_meta(&meta, robot.name(), length, &dir)?;
+            super::run::check_meta(&meta, robot.name(), length, &dir)?;
             let dims = (model.config().sample_dim, model.config().condition_dim);
             let expected = (
                 sample_len(robot.as_ref(), length),
