@@ -36,7 +36,7 @@ fn main() {
             ..Default::default()
         };
         let library = rollout_library(problem.robot.as_ref(), &config, false);
-        let params = default_params(robot);
+        let params = default_params(robot).expect("embedded planner config");
         let (mut first_t, mut first_c, mut best_c, mut opt_t, mut solved) =
             (vec![], vec![], vec![], vec![], 0);
         for seed in 0..seeds {

@@ -27,7 +27,10 @@ fn main() {
         let path = common::repo(&format!("configs/train/{name}.toml"));
         let config = TrainConfig::load(&path).expect("a default training config");
         let robot = robot_by_name(name).expect("a robot");
-        let total = config.sampling.cache_factor * default_params(name).primitives;
+        let total = config.sampling.cache_factor
+            * default_params(name)
+                .expect("embedded planner config")
+                .primitives;
         let models: Vec<_> = config
             .lengths
             .iter()

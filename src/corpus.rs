@@ -62,13 +62,13 @@ const CORPUS_STREAM: u64 = 0xC0_2B05;
 /// The planner settings of every corpus run: the robot's defaults with `iterations` as the
 /// budget, so the corpus does not depend on the machine's speed (the wall-time limit is a
 /// safety net).
-fn corpus_params(robot: &str, iterations: usize) -> PlannerParams {
-    PlannerParams {
+fn corpus_params(robot: &str, iterations: usize) -> Result<PlannerParams, InputError> {
+    Ok(PlannerParams {
         max_iterations: Some(iterations),
         time_limit_s: 3600.0,
         stop_after_first: false,
-        ..default_params(robot)
-    }
+        ..default_params(robot)?
+    })
 }
 
 /// The search results of one planner run, as entries named `label iteration i`.
@@ -110,7 +110,7 @@ pub fn build_corpus(
     log: &mut dyn FnMut(&str),
 ) -> anyhow::Result<Corpus> {
     let model = crate::robot::robot_by_name(robot)?;
-    let params = corpus_params(robot, spec.iterations);
+    let params = corpus_params(robot, spec.iterations)?;
     let mut entries = Vec::new();
     for (name, text) in &spec.problems {
         let problem = Problem::from_yaml(text, name)?;

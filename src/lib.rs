@@ -10,13 +10,12 @@
 //! DDPMs), `learn` (what ties them to planning: the training job, its evaluation, the diffusion
 //! `PrimitiveSource`), `trial` (one planner run of an arm, judged by `check`), `bench` (baseline vs model), `tune` (successive halving),
 //! `quickstart` (the pipeline at small scale), `render` (pictures); `seed`,
-//! `stats`, `progress`, `parquet_io` and `error` are shared plumbing, and `commands` and
-//! `cli_instances` hold the work of the CLI commands.
+//! `stats`, `progress`, `parquet_io` and `error` are shared plumbing, and `commands` holds
+//! the work of the CLI commands, one file each.
 #![warn(missing_docs)]
 
 pub mod bench;
 pub mod check;
-pub mod cli_instances;
 pub mod commands;
 pub mod corpus;
 pub mod dataset;

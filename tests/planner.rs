@@ -25,7 +25,7 @@ fn budgeted(robot: &str, iterations: usize) -> PlannerParams {
     let mut params = PlannerParams {
         time_limit_s: SAFETY_NET_S,
         max_iterations: Some(iterations),
-        ..default_params(robot)
+        ..default_params(robot).unwrap()
     };
     params.trajopt.time_limit_s = SAFETY_NET_S;
     params
@@ -118,7 +118,7 @@ fn no_solution_is_reported_after_the_time_limit() {
             for seed in 0..2 {
                 let params = PlannerParams {
                     time_limit_s: limit,
-                    ..default_params(robot)
+                    ..default_params(robot).unwrap()
                 };
                 let outcome = run(&problem, robot, &params, seed);
                 for s in &outcome.solutions {
@@ -157,7 +157,7 @@ fn an_unreachable_goal_and_a_zero_time_limit_give_no_solution() {
     let kink = Problem::load(&problem_path("unicycle1_v0", "kink_0")).unwrap();
     let zero = PlannerParams {
         time_limit_s: 0.0,
-        ..default_params("unicycle1_v0")
+        ..default_params("unicycle1_v0").unwrap()
     };
     let outcome = run(&kink, "unicycle1_v0", &zero, 0);
     assert!(outcome.solutions.is_empty() && outcome.iterations.is_empty());
@@ -238,14 +238,14 @@ fn plan_command_writes_the_anytime_list_and_refuses_bad_configs() {
 
 #[test]
 fn the_embedded_per_robot_configs_parse_and_differ_by_robot() {
-    assert_eq!(default_params("unicycle1_v0").primitives, 100);
-    assert_eq!(default_params("unicycle2_v0").primitives, 200);
-    assert_eq!(default_params("car1_v0").primitives, 400);
+    assert_eq!(default_params("unicycle1_v0").unwrap().primitives, 100);
+    assert_eq!(default_params("unicycle2_v0").unwrap().primitives, 200);
+    assert_eq!(default_params("car1_v0").unwrap().primitives, 400);
     for robot in dbtrain::robot::robot_names() {
         let file = common::repo(&format!("configs/planner/{robot}.toml"));
         assert_eq!(
             PlannerParams::load(&file).unwrap(),
-            default_params(robot),
+            default_params(robot).unwrap(),
             "{robot}"
         );
     }

@@ -7,7 +7,7 @@ use std::sync::Arc;
 use serde::{Deserialize, Serialize};
 
 use crate::error::{InputError, check_name, check_robot, parse_toml, read_text};
-use crate::planner::{PlannerParams, params_with_overrides};
+use crate::planner::{PlannerOverrides, PlannerParams};
 use crate::problem::InstanceParams;
 use crate::robot::{Robot, robot_by_name};
 
@@ -32,7 +32,7 @@ struct RawConfig {
     jobs: usize,
     sampling_steps: Option<usize>,
     #[serde(default)]
-    planner: toml::Table,
+    planner: PlannerOverrides,
     #[serde(default)]
     instance: InstanceParams,
     #[serde(default)]
@@ -75,15 +75,24 @@ pub enum Setting {
 }
 
 impl Setting {
+    /// What this setting changes in the config's planner settings.
+    pub fn overrides(&self) -> PlannerOverrides {
+        match *self {
+            Setting::Default => PlannerOverrides::default(),
+            Setting::Primitives(n) => PlannerOverrides {
+                primitives: Some(n),
+                ..Default::default()
+            },
+            Setting::Delta(d) => PlannerOverrides {
+                delta: Some(d),
+                ..Default::default()
+            },
+        }
+    }
+
     /// The planner settings of this setting, from the config's.
     pub fn apply(&self, base: &PlannerParams) -> PlannerParams {
-        let mut params = *base;
-        match *self {
-            Setting::Default => {}
-            Setting::Primitives(n) => params.primitives = n,
-            Setting::Delta(d) => params.delta = d,
-        }
-        params
+        self.overrides().applied_to(base)
     }
 }
 
@@ -216,7 +225,7 @@ impl BenchConfig {
         }
         let name = raw.name.clone().unwrap_or_else(|| stem.to_string());
         check_name(file, &name)?;
-        let planner = params_with_overrides(&raw.robot, &raw.planner, file)?;
+        let planner = raw.planner.resolve(&raw.robot, file)?;
         if planner.time_limit_s <= 0.0 {
             return bad("planner.time_limit_s", "must be positive".into());
         }

@@ -155,7 +155,10 @@ fn load_instances(config: &BenchConfig, out: &Path) -> anyhow::Result<Vec<Instan
     for i in 0..config.instances {
         let instance = generate_instance(robot.clone(), &config.instance, config.seed, i as u64)
             .with_context(|| format!("random instance {i}"))?;
-        instance.save(&out.join("instances").join(format!("{i:04}.yaml")))?;
+        instance.save(&crate::problem::instance_path(
+            &out.join("instances"),
+            i as u64,
+        ))?;
         instances.push(Instance {
             table: "random",
             name: format!("{i:04}"),

@@ -6,7 +6,7 @@ use std::sync::Arc;
 use serde::{Deserialize, Serialize};
 
 use crate::error::{InputError, check_name, check_robot, parse_toml, read_text};
-use crate::planner::{PlannerParams, params_with_overrides};
+use crate::planner::{PlannerOverrides, PlannerParams};
 use crate::problem::InstanceParams;
 use crate::robot::{Robot, robot_by_name};
 
@@ -26,7 +26,7 @@ struct RawConfig {
     #[serde(default = "default_library_size")]
     library_size: usize,
     #[serde(default)]
-    planner: toml::Table,
+    planner: PlannerOverrides,
     #[serde(default, rename = "instance")]
     instance: InstanceParams,
 }
@@ -98,7 +98,7 @@ impl DatasetConfig {
         }
         let name = raw.name.clone().unwrap_or_else(|| stem.to_string());
         check_name(file, &name)?;
-        let planner = params_with_overrides(&raw.robot, &raw.planner, file)?;
+        let planner = raw.planner.resolve(&raw.robot, file)?;
         if planner.time_limit_s <= 0.0 {
             return bad(
                 "planner.time_limit_s",

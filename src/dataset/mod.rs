@@ -220,7 +220,7 @@ fn solve_instance(
         index as u64,
     )
     .with_context(|| format!("instance {index}"))?;
-    instance.save(&crate::cli_instances::instance_path(
+    instance.save(&crate::problem::instance_path(
         &out.join("instances"),
         index as u64,
     ))?;

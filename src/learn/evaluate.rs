@@ -104,7 +104,7 @@ pub(super) fn validation(
             .with_context(|| format!("validation instance {i}"))
         })
         .collect::<anyhow::Result<Vec<_>>>()?;
-    let mut params = default_params(robot.name());
+    let mut params = default_params(robot.name())?;
     params.time_limit_s = config.evaluation.time_limit_s;
     params.max_iterations = Some(config.evaluation.max_iterations);
     let key = crate::seed::stable_hash(&format!(

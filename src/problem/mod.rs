@@ -294,3 +294,9 @@ pub(crate) fn flow_vector(v: &[f64]) -> String {
     let items: Vec<String> = v.iter().map(|x| format!("{x:?}")).collect();
     format!("[{}]", items.join(", "))
 }
+
+/// The file of random instance `index` in the folder `out`: four digits at least, so that
+/// listings sort (`instances` and `dataset` write them, `bench` too).
+pub fn instance_path(out: &Path, index: u64) -> std::path::PathBuf {
+    out.join(format!("{index:04}.yaml"))
+}

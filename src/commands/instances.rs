@@ -2,41 +2,60 @@
 //! in parallel, resumable (a file already there with the same robot, seed, index and parameters is
 //! kept), with a progress bar and a one-line summary.
 
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 use std::sync::Arc;
 
 use anyhow::Context;
 use rayon::prelude::*;
 
 use crate::error::InputError;
-use crate::problem::{Instance, InstanceError, InstanceParams, generate_instance};
+use crate::problem::{Instance, InstanceError, InstanceParams, generate_instance, instance_path};
 use crate::robot::{Robot, robot_by_name};
 
-/// Options of `dbtrain instances`; None keeps the `InstanceParams` default.
+/// Options of `dbtrain instances`; a range left out keeps the `InstanceParams` default (its
+/// value is in `--help`).
+#[derive(Debug, Clone, clap::Args)]
 pub struct InstancesArgs {
-    /// Robot type name.
+    /// Robot type, e.g. unicycle1_v0.
+    #[arg(long)]
     pub robot: String,
-    /// Number of instances: indices 0..count.
+    /// Number of instances (indices 0..N).
+    #[arg(long, value_name = "N")]
     pub count: usize,
-    /// Output folder.
+    /// Output folder (created if missing).
+    #[arg(long, value_name = "DIR")]
     pub out: PathBuf,
     /// Seed of every random choice.
+    #[arg(long, default_value_t = 0)]
     pub seed: u64,
-    /// Map width range (m).
+    /// Map width range in m, uniform per instance.
+    #[arg(long, value_name = "A,B", value_parser = range)]
     pub width_range: Option<[f64; 2]>,
-    /// Map height range (m).
+    /// Map height range in m.
+    #[arg(long, value_name = "A,B", value_parser = range)]
     pub height_range: Option<[f64; 2]>,
-    /// Target density range.
+    /// Target obstacle density range, union area / map area, below 0.9.
+    #[arg(long, value_name = "A,B", value_parser = range)]
     pub density_range: Option<[f64; 2]>,
-    /// Obstacle side length range (m).
+    /// Obstacle side length range in m, per side.
+    #[arg(long, value_name = "A,B", value_parser = range)]
     pub obstacle_size_range: Option<[f64; 2]>,
-    /// Smallest start–goal distance (m).
+    /// Smallest start–goal distance in m [default: half the smaller side of each map].
+    #[arg(long, value_name = "M")]
     pub min_separation: Option<f64>,
 }
 
-/// The file of instance `index` in `out`: four digits at least, so that listings sort.
-pub fn instance_path(out: &Path, index: u64) -> PathBuf {
-    out.join(format!("{index:04}.yaml"))
+/// Parses a range `A,B` of two numbers.
+fn range(text: &str) -> Result<[f64; 2], String> {
+    let parts: Vec<&str> = text.split(',').map(str::trim).collect();
+    let [a, b] = parts.as_slice() else {
+        return Err(format!("expected two numbers A,B, got '{text}'"));
+    };
+    let number = |s: &str| {
+        s.parse::<f64>()
+            .map_err(|_| format!("'{s}' is not a number (expected A,B)"))
+    };
+    Ok([number(a)?, number(b)?])
 }
 
 /// Rewrites a parameter error as one about its command-line flag (`width_range` → `--width-range`).
@@ -57,7 +76,7 @@ enum Outcome {
 
 /// `dbtrain instances`: generates instances `0..count` into `out`, skipping files that already
 /// hold the same instance, and prints how many were written and their mean density.
-pub fn run_instances(args: &InstancesArgs) -> anyhow::Result<()> {
+pub fn instances(args: &InstancesArgs) -> anyhow::Result<()> {
     if args.count == 0 {
         anyhow::bail!("--count: must be at least 1");
     }

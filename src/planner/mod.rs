@@ -5,18 +5,22 @@
 //! The planner sees primitives only through `PrimitiveSource` — the baseline library or the
 //! diffusion models' samples — so it never knows where they come from.
 
-use std::path::Path;
 use std::time::Instant;
 
-use serde::{Deserialize, Serialize};
+use serde::Serialize;
 
 use crate::check::{CheckOptions, check_trajectory};
-use crate::error::{InputError, parse_toml, read_text};
 use crate::primitive::{Primitive, PrimitiveLibrary, cut_into_pieces};
 use crate::problem::{AnytimeSolution, Problem};
 use crate::search::{SearchParams, SearchStats, primitive_index, search};
+
+mod params;
+
 use crate::seed::rng_for;
-use crate::trajopt::{TrajoptMethod, TrajoptParams, optimize};
+use crate::trajopt::{TrajoptParams, optimize};
+pub use params::{
+    PlannerOverrides, PlannerParams, TrajoptOverrides, TrajoptSettings, default_params,
+};
 
 /// Where the planner's primitives come from: "give me the primitives for iteration i".
 pub trait PrimitiveSource {
@@ -45,138 +49,6 @@ impl LibrarySource {
 impl PrimitiveSource for LibrarySource {
     fn primitives(&mut self, _iteration: usize, count: usize) -> Vec<Primitive> {
         self.library.prefix(count).primitives
-    }
-}
-
-/// Parameters of the loop; per-robot defaults live in `configs/planner/<robot>.toml`.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-#[serde(default, deny_unknown_fields)]
-pub struct PlannerParams {
-    /// Primitives in the first iteration, n₀.
-    pub primitives: usize,
-    /// Growth of the primitive count per iteration: n_i = n₀·rate^i.
-    pub primitives_rate: f64,
-    /// Discontinuity bound of the first iteration, δ₀.
-    pub delta: f64,
-    /// δ_{i+1} = δ_i·delta_factor after a search that found a path (kept when it found none).
-    pub delta_factor: f64,
-    /// δ never drops below this.
-    pub delta_min: f64,
-    /// Wall-time limit of the whole loop (s).
-    pub time_limit_s: f64,
-    /// Most iterations of the loop; None: until the time limit. A budget that does not depend
-    /// on the machine's speed, which reproducible datasets need.
-    #[serde(skip_serializing_if = "Option::is_none")]
-    pub max_iterations: Option<usize>,
-    /// Stop at the first feasible solution.
-    pub stop_after_first: bool,
-    /// Most applicable primitives tried per expansion.
-    pub max_candidates: usize,
-    /// Weight of the search heuristic (1 = A*).
-    pub heuristic_weight: f64,
-    /// Pieces cut from each solution for reuse: lengths in steps (inclusive).
-    pub extracted_steps: (usize, usize),
-    /// The search prunes at c_max·(1 + slack): its δ-bounded costs run above what the optimizer
-    /// makes of them, so pruning at c_max itself would stop improvement after the first solution.
-    pub c_max_slack: f64,
-    /// The trajectory optimizer (the `[trajopt]` table).
-    pub trajopt: TrajoptSettings,
-}
-
-/// The trajectory optimizer's settings in a planner config.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-#[serde(default, deny_unknown_fields)]
-pub struct TrajoptSettings {
-    /// The algorithm: `augmented-lagrangian` or `sqp-clarabel` (both kept, so they can be
-    /// compared on the optimizer's corpus at any time).
-    pub method: TrajoptMethod,
-    /// Wall-time budget of one optimizer call (s), at most what is left of the run: one
-    /// hopeless repair cannot eat the whole run. The optimizer's iteration budget normally
-    /// ends a call long before.
-    pub time_limit_s: f64,
-}
-
-impl Default for TrajoptSettings {
-    fn default() -> Self {
-        TrajoptSettings {
-            method: TrajoptMethod::default(),
-            time_limit_s: 2.0,
-        }
-    }
-}
-
-impl Default for PlannerParams {
-    fn default() -> Self {
-        PlannerParams {
-            primitives: 200,
-            primitives_rate: 1.5,
-            delta: 0.5,
-            delta_factor: 0.9,
-            delta_min: 0.1,
-            time_limit_s: 10.0,
-            max_iterations: None,
-            stop_after_first: false,
-            max_candidates: SearchParams::default().max_candidates,
-            heuristic_weight: 1.0,
-            extracted_steps: (5, 20),
-            c_max_slack: 0.5,
-            trajopt: TrajoptSettings::default(),
-        }
-    }
-}
-
-impl PlannerParams {
-    /// Reads a planner config (TOML); missing fields take the defaults.
-    pub fn load(path: &Path) -> Result<PlannerParams, InputError> {
-        let file = path.display().to_string();
-        let params: PlannerParams = parse_toml(&read_text(path)?, &file)?;
-        params.validate(&file)?;
-        Ok(params)
-    }
-
-    /// Checks the ranges; the error names `file` and the field.
-    pub fn validate(&self, file: &str) -> Result<(), InputError> {
-        let bad = |field: &str, message: &str| Err(InputError::field(file, field, message));
-        if self.primitives == 0 {
-            return bad("primitives", "must be at least 1");
-        }
-        if !(self.primitives_rate >= 1.0 && self.primitives_rate.is_finite()) {
-            return bad("primitives_rate", "must be a number ≥ 1");
-        }
-        if !(self.delta > 0.0 && self.delta.is_finite()) {
-            return bad("delta", "must be a positive number");
-        }
-        if !(self.delta_min > 0.0 && self.delta_min <= self.delta) {
-            return bad("delta_min", "must be in (0, delta]");
-        }
-        if self.max_candidates == 0 {
-            return bad("max_candidates", "must be at least 1");
-        }
-        if !(self.delta_factor > 0.0 && self.delta_factor <= 1.0) {
-            return bad("delta_factor", "must be in (0, 1]");
-        }
-        if !(self.time_limit_s >= 0.0 && self.time_limit_s.is_finite()) {
-            return bad("time_limit_s", "must be a number of seconds ≥ 0");
-        }
-        if !(self.heuristic_weight >= 1.0 && self.heuristic_weight.is_finite()) {
-            return bad("heuristic_weight", "must be a number ≥ 1");
-        }
-        if !(self.c_max_slack >= 0.0 && self.c_max_slack.is_finite()) {
-            return bad("c_max_slack", "must be a number ≥ 0");
-        }
-        if self.max_iterations == Some(0) {
-            return bad("max_iterations", "must be at least 1 (or left out)");
-        }
-        if self.extracted_steps.0 == 0 || self.extracted_steps.0 > self.extracted_steps.1 {
-            return bad("extracted_steps", "must be [min, max] with 1 ≤ min ≤ max");
-        }
-        if !(self.trajopt.time_limit_s > 0.0 && self.trajopt.time_limit_s.is_finite()) {
-            return bad(
-                "trajopt.time_limit_s",
-                "must be a positive number of seconds",
-            );
-        }
-        Ok(())
     }
 }
 
@@ -366,55 +238,4 @@ fn extract_primitives(
         .into_iter()
         .map(|p| p.rolled_out(robot))
         .collect()
-}
-
-include!(concat!(env!("OUT_DIR"), "/embedded_planner_configs.rs"));
-
-/// The planner defaults of `robot` from its embedded `configs/planner/<robot>.toml`; the
-/// built-in `PlannerParams::default()` for a robot without one. (Every embedded config is
-/// tested to parse, validate and exist for every robot model.)
-pub fn default_params(robot: &str) -> PlannerParams {
-    EMBEDDED_PLANNER_CONFIGS
-        .iter()
-        .find(|(name, _)| *name == robot)
-        .and_then(|(_, text)| toml::from_str(text).ok())
-        .unwrap_or_default()
-}
-
-/// The robot's planner defaults with `overrides` (a config's `[planner]` table) applied and
-/// validated; errors name `file` and the `planner.` field.
-pub fn params_with_overrides(
-    robot: &str,
-    overrides: &toml::Table,
-    file: &str,
-) -> Result<PlannerParams, InputError> {
-    let defaults = default_params(robot);
-    let mut table = toml::Table::try_from(defaults).unwrap_or_default();
-    merge_tables(&mut table, overrides);
-    let params: PlannerParams =
-        toml::Value::Table(table)
-            .try_into()
-            .map_err(|e: toml::de::Error| InputError::Syntax {
-                file: file.to_string(),
-                message: format!("[planner]: {e}"),
-            })?;
-    params
-        .validate(file)
-        .map_err(|e| e.in_section("planner."))?;
-    Ok(params)
-}
-
-/// Writes `overrides` over `table`, key by key inside nested tables (so `[planner.trajopt]`
-/// with one key keeps the robot's other optimizer settings).
-fn merge_tables(table: &mut toml::Table, overrides: &toml::Table) {
-    for (key, value) in overrides {
-        match (table.get_mut(key), value) {
-            (Some(toml::Value::Table(inner)), toml::Value::Table(more)) => {
-                merge_tables(inner, more)
-            }
-            _ => {
-                table.insert(key.clone(), value.clone());
-            }
-        }
-    }
 }

@@ -1,0 +1,281 @@
+//! The planner's parameters: `PlannerParams` (the loop, the search, the optimizer), the
+//! per-robot defaults embedded from `configs/planner/<robot>.toml`, and `PlannerOverrides`, the
+//! one set of optional overrides that `plan`'s flags, the `[planner]` tables of the dataset,
+//! train and bench configs and the bench's sweeps all use.
+
+use std::path::Path;
+
+use serde::{Deserialize, Serialize};
+
+use crate::error::{InputError, parse_toml, read_text};
+use crate::search::SearchParams;
+use crate::trajopt::TrajoptMethod;
+
+/// Parameters of the loop; per-robot defaults live in `configs/planner/<robot>.toml`.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct PlannerParams {
+    /// Primitives in the first iteration, n₀.
+    pub primitives: usize,
+    /// Growth of the primitive count per iteration: n_i = n₀·rate^i.
+    pub primitives_rate: f64,
+    /// Discontinuity bound of the first iteration, δ₀.
+    pub delta: f64,
+    /// δ_{i+1} = δ_i·delta_factor after a search that found a path (kept when it found none).
+    pub delta_factor: f64,
+    /// δ never drops below this.
+    pub delta_min: f64,
+    /// Wall-time limit of the whole loop (s).
+    pub time_limit_s: f64,
+    /// Most iterations of the loop; None: until the time limit. A budget that does not depend
+    /// on the machine's speed, which reproducible datasets need.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub max_iterations: Option<usize>,
+    /// Stop at the first feasible solution.
+    pub stop_after_first: bool,
+    /// Most applicable primitives tried per expansion.
+    pub max_candidates: usize,
+    /// Weight of the search heuristic (1 = A*).
+    pub heuristic_weight: f64,
+    /// Pieces cut from each solution for reuse: lengths in steps (inclusive).
+    pub extracted_steps: (usize, usize),
+    /// The search prunes at c_max·(1 + slack): its δ-bounded costs run above what the optimizer
+    /// makes of them, so pruning at c_max itself would stop improvement after the first solution.
+    pub c_max_slack: f64,
+    /// The trajectory optimizer (the `[trajopt]` table).
+    pub trajopt: TrajoptSettings,
+}
+
+/// The trajectory optimizer's settings in a planner config.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct TrajoptSettings {
+    /// The algorithm: `augmented-lagrangian` or `sqp-clarabel` (both kept, so they can be
+    /// compared on the optimizer's corpus at any time).
+    pub method: TrajoptMethod,
+    /// Wall-time budget of one optimizer call (s), at most what is left of the run: one
+    /// hopeless repair cannot eat the whole run. The optimizer's iteration budget normally
+    /// ends a call long before.
+    pub time_limit_s: f64,
+}
+
+impl Default for TrajoptSettings {
+    fn default() -> Self {
+        TrajoptSettings {
+            method: TrajoptMethod::default(),
+            time_limit_s: 2.0,
+        }
+    }
+}
+
+impl Default for PlannerParams {
+    fn default() -> Self {
+        PlannerParams {
+            primitives: 200,
+            primitives_rate: 1.5,
+            delta: 0.5,
+            delta_factor: 0.9,
+            delta_min: 0.1,
+            time_limit_s: 10.0,
+            max_iterations: None,
+            stop_after_first: false,
+            max_candidates: SearchParams::default().max_candidates,
+            heuristic_weight: 1.0,
+            extracted_steps: (5, 20),
+            c_max_slack: 0.5,
+            trajopt: TrajoptSettings::default(),
+        }
+    }
+}
+
+impl PlannerParams {
+    /// Reads a planner config (TOML); missing fields take the defaults.
+    pub fn load(path: &Path) -> Result<PlannerParams, InputError> {
+        let file = path.display().to_string();
+        let params: PlannerParams = parse_toml(&read_text(path)?, &file)?;
+        params.validate(&file)?;
+        Ok(params)
+    }
+
+    /// Checks the ranges; the error names `file` and the field.
+    pub fn validate(&self, file: &str) -> Result<(), InputError> {
+        let bad = |field: &str, message: &str| Err(InputError::field(file, field, message));
+        if self.primitives == 0 {
+            return bad("primitives", "must be at least 1");
+        }
+        if !(self.primitives_rate >= 1.0 && self.primitives_rate.is_finite()) {
+            return bad("primitives_rate", "must be a number ≥ 1");
+        }
+        if !(self.delta > 0.0 && self.delta.is_finite()) {
+            return bad("delta", "must be a positive number");
+        }
+        if !(self.delta_min > 0.0 && self.delta_min <= self.delta) {
+            return bad("delta_min", "must be in (0, delta]");
+        }
+        if self.max_candidates == 0 {
+            return bad("max_candidates", "must be at least 1");
+        }
+        if !(self.delta_factor > 0.0 && self.delta_factor <= 1.0) {
+            return bad("delta_factor", "must be in (0, 1]");
+        }
+        if !(self.time_limit_s >= 0.0 && self.time_limit_s.is_finite()) {
+            return bad("time_limit_s", "must be a number of seconds ≥ 0");
+        }
+        if !(self.heuristic_weight >= 1.0 && self.heuristic_weight.is_finite()) {
+            return bad("heuristic_weight", "must be a number ≥ 1");
+        }
+        if !(self.c_max_slack >= 0.0 && self.c_max_slack.is_finite()) {
+            return bad("c_max_slack", "must be a number ≥ 0");
+        }
+        if self.max_iterations == Some(0) {
+            return bad("max_iterations", "must be at least 1 (or left out)");
+        }
+        if self.extracted_steps.0 == 0 || self.extracted_steps.0 > self.extracted_steps.1 {
+            return bad("extracted_steps", "must be [min, max] with 1 ≤ min ≤ max");
+        }
+        if !(self.trajopt.time_limit_s > 0.0 && self.trajopt.time_limit_s.is_finite()) {
+            return bad(
+                "trajopt.time_limit_s",
+                "must be a positive number of seconds",
+            );
+        }
+        Ok(())
+    }
+}
+
+/// Overrides of a robot's planner defaults, every field optional: the flags of `dbtrain plan`
+/// (each flag's name is in its `--help`) and the `[planner]` table of a dataset, train or bench
+/// config (the field names of `PlannerParams`), and each value a bench sweeps.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize, clap::Args)]
+#[serde(default, deny_unknown_fields)]
+pub struct PlannerOverrides {
+    /// Primitives in the first iteration, n₀.
+    #[arg(long = "num-primitives", value_name = "N")]
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub primitives: Option<usize>,
+    /// Growth of the primitive count per iteration: n_i = n₀·rate^i.
+    #[arg(long, value_name = "R")]
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub primitives_rate: Option<f64>,
+    /// Discontinuity bound of the first iteration, δ₀.
+    #[arg(long, value_name = "D")]
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub delta: Option<f64>,
+    /// δ shrinks by this factor after each search that finds a path.
+    #[arg(long, value_name = "F")]
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub delta_factor: Option<f64>,
+    /// δ never drops below this.
+    #[arg(long, value_name = "D")]
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub delta_min: Option<f64>,
+    /// Wall-time limit of the whole loop in seconds.
+    #[arg(long = "time-limit", value_name = "S")]
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub time_limit_s: Option<f64>,
+    /// Most iterations of the loop (none: until the time limit). A budget that does not depend
+    /// on the machine's speed: the same seed then gives the same solutions on any machine, as
+    /// long as the time limit is not reached first.
+    #[arg(long, value_name = "N")]
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub max_iterations: Option<usize>,
+    /// Stop at the first feasible solution.
+    #[arg(long, value_name = "BOOL", num_args = 0..=1, default_missing_value = "true")]
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub stop_after_first: Option<bool>,
+    /// Most applicable primitives tried per expansion.
+    #[arg(long, value_name = "N")]
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub max_candidates: Option<usize>,
+    /// Weight w of the search heuristic, f = g + w·h (1 = A*).
+    #[arg(long = "weight", value_name = "W")]
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub heuristic_weight: Option<f64>,
+    /// Pieces cut from each solution for reuse: lengths in steps [min, max] (configs only).
+    #[arg(skip)]
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub extracted_steps: Option<(usize, usize)>,
+    /// The search prunes at c_max·(1 + slack).
+    #[arg(long, value_name = "X")]
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub c_max_slack: Option<f64>,
+    /// The trajectory optimizer's settings (the `[planner.trajopt]` table; configs only).
+    #[arg(skip)]
+    pub trajopt: TrajoptOverrides,
+}
+
+/// Overrides of the optimizer's settings (`[planner.trajopt]`).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct TrajoptOverrides {
+    /// The algorithm.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub method: Option<TrajoptMethod>,
+    /// Wall-time budget of one optimizer call (s).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub time_limit_s: Option<f64>,
+}
+
+impl PlannerOverrides {
+    /// `base` with every given field replaced (not validated: see `resolve`).
+    pub fn applied_to(&self, base: &PlannerParams) -> PlannerParams {
+        let mut p = *base;
+        let set = |value: Option<f64>, field: &mut f64| {
+            if let Some(v) = value {
+                *field = v;
+            }
+        };
+        if let Some(n) = self.primitives {
+            p.primitives = n;
+        }
+        set(self.primitives_rate, &mut p.primitives_rate);
+        set(self.delta, &mut p.delta);
+        set(self.delta_factor, &mut p.delta_factor);
+        set(self.delta_min, &mut p.delta_min);
+        set(self.time_limit_s, &mut p.time_limit_s);
+        if self.max_iterations.is_some() {
+            p.max_iterations = self.max_iterations;
+        }
+        if let Some(stop) = self.stop_after_first {
+            p.stop_after_first = stop;
+        }
+        if let Some(n) = self.max_candidates {
+            p.max_candidates = n;
+        }
+        set(self.heuristic_weight, &mut p.heuristic_weight);
+        if let Some(steps) = self.extracted_steps {
+            p.extracted_steps = steps;
+        }
+        set(self.c_max_slack, &mut p.c_max_slack);
+        if let Some(method) = self.trajopt.method {
+            p.trajopt.method = method;
+        }
+        set(self.trajopt.time_limit_s, &mut p.trajopt.time_limit_s);
+        p
+    }
+
+    /// The planner defaults of `robot` with these overrides, validated; errors name `file`
+    /// and the `planner.` field.
+    pub fn resolve(&self, robot: &str, file: &str) -> Result<PlannerParams, InputError> {
+        let params = self.applied_to(&default_params(robot)?);
+        params
+            .validate(file)
+            .map_err(|e| e.in_section("planner."))?;
+        Ok(params)
+    }
+}
+
+include!(concat!(env!("OUT_DIR"), "/embedded_planner_configs.rs"));
+
+/// The planner defaults of `robot` from its embedded `configs/planner/<robot>.toml`; the
+/// built-in `PlannerParams::default()` for a robot without one. (Every embedded config is
+/// tested to parse, validate and exist for every robot model; an error names the file.)
+pub fn default_params(robot: &str) -> Result<PlannerParams, InputError> {
+    match EMBEDDED_PLANNER_CONFIGS
+        .iter()
+        .find(|(name, _)| *name == robot)
+    {
+        Some((name, text)) => parse_toml(text, &format!("configs/planner/{name}.toml (embedded)")),
+        None => Ok(PlannerParams::default()),
+    }
+}
