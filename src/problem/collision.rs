@@ -11,6 +11,7 @@ use parry2d_f64::shape::Cuboid;
 
 use super::Obstacle;
 use super::box_distance::box_contact;
+use super::grid::MapGrid;
 use crate::robot::{BoxPart, MAX_NX, MAX_PARTS, Robot};
 
 /// The signed distance between a robot footprint and the nearest obstacle.
@@ -58,9 +59,7 @@ struct ObstacleShape {
 #[derive(Debug, Clone)]
 pub struct CollisionWorld {
     obstacles: Vec<ObstacleShape>,
-    origin: [f64; 2],
-    cell: f64,
-    dims: [usize; 2],
+    grid: MapGrid,
     cell_start: Vec<u32>,
     cell_items: Vec<u32>,
     clearance: ClearanceField,
@@ -70,9 +69,7 @@ pub struct CollisionWorld {
 /// box whose circumscribed circle fits in the clearance is free without any exact test.
 #[derive(Debug, Clone)]
 struct ClearanceField {
-    origin: [f64; 2],
-    cell: f64,
-    dims: [usize; 2],
+    grid: MapGrid,
     /// Distance (m) from each cell centre to the nearest obstacle, capped at `CLEARANCE_CAP`.
     values: Vec<f32>,
 }
@@ -89,49 +86,34 @@ impl ClearanceField {
             ((hi[0] - lo[0] + 2.0 * CLEARANCE_CAP) / cell).ceil() as usize + 1,
             ((hi[1] - lo[1] + 2.0 * CLEARANCE_CAP) / cell).ceil() as usize + 1,
         ];
-        let mut values = vec![CLEARANCE_CAP as f32; dims[0] * dims[1]];
+        let grid = MapGrid { origin, cell, dims };
+        let mut values = vec![CLEARANCE_CAP as f32; grid.cell_count()];
         for o in obstacles {
             let a = &o.aabb;
-            let index = |v: f64, k: usize| {
-                (((v - origin[k]) / cell).floor().max(0.0) as usize).min(dims[k] - 1)
-            };
-            let (x0, x1) = (
-                index(a[0] - CLEARANCE_CAP, 0),
-                index(a[2] + CLEARANCE_CAP, 0),
-            );
-            let (y0, y1) = (
-                index(a[1] - CLEARANCE_CAP, 1),
-                index(a[3] + CLEARANCE_CAP, 1),
-            );
-            for cy in y0..=y1 {
-                let py = origin[1] + (cy as f64 + 0.5) * cell;
+            let xs = grid.touched_cells_clamped(a[0] - CLEARANCE_CAP, a[2] + CLEARANCE_CAP, 0);
+            let ys = grid.touched_cells_clamped(a[1] - CLEARANCE_CAP, a[3] + CLEARANCE_CAP, 1);
+            for cy in ys {
+                let py = grid.centre(cy, 1);
                 let gy = (a[1] - py).max(py - a[3]).max(0.0);
-                for cx in x0..=x1 {
-                    let px = origin[0] + (cx as f64 + 0.5) * cell;
+                for cx in xs.clone() {
+                    let px = grid.centre(cx, 0);
                     let gx = (a[0] - px).max(px - a[2]).max(0.0);
-                    let v = &mut values[cy * dims[0] + cx];
+                    let v = &mut values[grid.index([cx, cy])];
                     *v = v.min(gx.hypot(gy) as f32);
                 }
             }
         }
-        ClearanceField {
-            origin,
-            cell,
-            dims,
-            values,
-        }
+        ClearanceField { grid, values }
     }
 
     /// A lower bound (m) on the distance from `p` to every obstacle.
     fn lower_bound(&self, p: [f64; 2]) -> f64 {
-        let fx = (p[0] - self.origin[0]) / self.cell;
-        let fy = (p[1] - self.origin[1]) / self.cell;
-        if fx < 0.0 || fy < 0.0 || fx >= self.dims[0] as f64 || fy >= self.dims[1] as f64 {
+        let Some(cell) = self.grid.cell_inside(p) else {
             return CLEARANCE_CAP; // outside the field every obstacle is at least this far
-        }
-        let v = f64::from(self.values[fy as usize * self.dims[0] + fx as usize]);
+        };
+        let v = f64::from(self.values[self.grid.index(cell)]);
         // f32 rounding and the distance from the cell centre, both on the safe side.
-        v * (1.0 - 1e-6) - std::f64::consts::FRAC_1_SQRT_2 * self.cell - 1e-9
+        v * (1.0 - 1e-6) - std::f64::consts::FRAC_1_SQRT_2 * self.grid.cell - 1e-9
     }
 }
 
@@ -192,26 +174,21 @@ impl CollisionWorld {
         }
         let extent = (hi[0] - lo[0]).max(hi[1] - lo[1]);
         let cell = (extent / MAX_CELLS_PER_SIDE).max(MIN_CELL);
-        let dims = [
-            ((hi[0] - lo[0]) / cell).ceil().max(1.0) as usize,
-            ((hi[1] - lo[1]) / cell).ceil().max(1.0) as usize,
-        ];
+        let grid = MapGrid::covering(lo, hi, cell);
         let mut world = CollisionWorld {
             obstacles: Vec::new(),
-            origin: lo,
-            cell,
-            dims,
+            grid,
             cell_start: Vec::new(),
             cell_items: Vec::new(),
             clearance: ClearanceField::new(&shapes, lo, hi),
         };
-        let mut buckets: Vec<Vec<u32>> = vec![Vec::new(); dims[0] * dims[1]];
+        let mut buckets: Vec<Vec<u32>> = vec![Vec::new(); grid.cell_count()];
         for (i, s) in shapes.iter_mut().enumerate() {
             let ([x0, y0], [x1, y1]) = world.cell_range(&s.aabb);
             s.first_cell = [x0, y0];
             for cy in y0..=y1 {
                 for cx in x0..=x1 {
-                    buckets[cy * dims[0] + cx].push(i as u32);
+                    buckets[grid.index([cx, cy])].push(i as u32);
                 }
             }
         }
@@ -234,16 +211,11 @@ impl CollisionWorld {
         self.obstacles.is_empty()
     }
 
-    /// The inclusive cell index range covered by an AABB, clamped to the grid.
+    /// The lowest and highest cells an AABB touches, clamped to the grid (inclusive).
     fn cell_range(&self, aabb: &[f64; 4]) -> ([usize; 2], [usize; 2]) {
-        let index = |v: f64, k: usize| -> usize {
-            let i = ((v - self.origin[k]) / self.cell).floor();
-            i.clamp(0.0, (self.dims[k] - 1) as f64) as usize
-        };
-        (
-            [index(aabb[0], 0), index(aabb[1], 1)],
-            [index(aabb[2], 0), index(aabb[3], 1)],
-        )
+        let xs = self.grid.touched_cells_clamped(aabb[0], aabb[2], 0);
+        let ys = self.grid.touched_cells_clamped(aabb[1], aabb[3], 1);
+        ([*xs.start(), *ys.start()], [*xs.end(), *ys.end()])
     }
 
     /// Calls `visit` once with the index of every obstacle whose AABB overlaps `aabb`; stops early
@@ -256,7 +228,7 @@ impl CollisionWorld {
         let ([x0, y0], [x1, y1]) = self.cell_range(aabb);
         for cy in y0..=y1 {
             for cx in x0..=x1 {
-                let c = cy * self.dims[0] + cx;
+                let c = self.grid.index([cx, cy]);
                 let items =
                     &self.cell_items[self.cell_start[c] as usize..self.cell_start[c + 1] as usize];
                 for &i in items {
@@ -338,13 +310,10 @@ impl CollisionWorld {
         let aabb = part_aabb(part);
         let sin_cos = part.angle.sin_cos();
         // The reach at which the window holds the whole grid, so that every obstacle is seen.
-        let grid_hi = [
-            self.origin[0] + self.dims[0] as f64 * self.cell,
-            self.origin[1] + self.dims[1] as f64 * self.cell,
-        ];
+        let grid_hi = self.grid.upper_corner();
         let cover = [
-            aabb[0] - self.origin[0],
-            aabb[1] - self.origin[1],
+            aabb[0] - self.grid.origin[0],
+            aabb[1] - self.grid.origin[1],
             grid_hi[0] - aabb[2],
             grid_hi[1] - aabb[3],
         ]
@@ -354,7 +323,7 @@ impl CollisionWorld {
         let mut reach = if cutoff.is_finite() {
             cutoff
         } else {
-            self.cell
+            self.grid.cell
         };
         loop {
             let everything = reach >= cover;

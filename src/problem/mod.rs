@@ -3,6 +3,7 @@
 
 mod box_distance;
 mod collision;
+pub(crate) mod grid;
 mod instances;
 mod solution;
 

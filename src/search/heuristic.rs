@@ -13,6 +13,7 @@ use std::cmp::Ordering;
 use std::collections::BinaryHeap;
 
 use crate::problem::Problem;
+use crate::problem::grid::MapGrid;
 use crate::robot::MetricTerm;
 
 /// Worst-case ratio of an 8-connected grid path to the straight line it approximates.
@@ -21,9 +22,7 @@ const OCTILE_EXCESS: f64 = 1.082_392_200_292_394; // 1 / cos(π/8)
 /// Lower bounds on the time (s) from any position to the goal, per grid cell.
 #[derive(Debug, Clone)]
 pub struct RoadmapHeuristic {
-    origin: [f64; 2],
-    cell: f64,
-    dims: [usize; 2],
+    grid: MapGrid,
     /// Grid distance (m) from the goal's cell; ∞ where unreachable or blocked.
     distance: Vec<f64>,
     /// Max position rate (m/s).
@@ -48,23 +47,16 @@ impl RoadmapHeuristic {
     /// Builds the grid (cells of `cell` m) over the map and runs Dijkstra from the goal.
     pub fn new(problem: &Problem, cell: f64) -> RoadmapHeuristic {
         let env = &problem.environment;
-        let dims = [
-            ((env.max[0] - env.min[0]) / cell).ceil().max(1.0) as usize,
-            ((env.max[1] - env.min[1]) / cell).ceil().max(1.0) as usize,
-        ];
+        let grid = MapGrid::covering(env.min, env.max, cell);
         // A cell is blocked when one obstacle covers it entirely.
-        let mut blocked = vec![false; dims[0] * dims[1]];
+        let mut blocked = vec![false; grid.cell_count()];
         for o in &env.obstacles {
             let (h0, h1) = (0.5 * o.size[0], 0.5 * o.size[1]);
-            let first = |lo: f64, k: usize| ((lo - env.min[k]) / cell).ceil().max(0.0) as usize;
-            let end = |hi: f64, k: usize| {
-                (((hi - env.min[k]) / cell).floor().max(0.0) as usize).min(dims[k])
-            };
-            let (x0, x1) = (first(o.center[0] - h0, 0), end(o.center[0] + h0, 0));
-            let (y0, y1) = (first(o.center[1] - h1, 1), end(o.center[1] + h1, 1));
-            for cy in y0..y1 {
-                for cx in x0..x1 {
-                    blocked[cy * dims[0] + cx] = true;
+            let xs = grid.covered_cells(o.center[0] - h0, o.center[0] + h0, 0);
+            let ys = grid.covered_cells(o.center[1] - h1, o.center[1] + h1, 1);
+            for cy in ys {
+                for cx in xs.clone() {
+                    blocked[grid.index([cx, cy])] = true;
                 }
             }
         }
@@ -78,13 +70,11 @@ impl RoadmapHeuristic {
             })
             .unwrap_or(f64::INFINITY);
         let mut heuristic = RoadmapHeuristic {
-            origin: env.min,
-            cell,
-            dims,
-            distance: vec![f64::INFINITY; dims[0] * dims[1]],
+            grid,
+            distance: vec![f64::INFINITY; grid.cell_count()],
             max_speed,
         };
-        let goal = heuristic.cell_index(&problem.goal);
+        let goal = grid.clamped_cell_index(&problem.goal);
         let mut open = BinaryHeap::new();
         heuristic.distance[goal] = 0.0;
         open.push(Entry(0.0, goal));
@@ -93,26 +83,11 @@ impl RoadmapHeuristic {
             if d > heuristic.distance[i] {
                 continue;
             }
-            let (cx, cy) = ((i % dims[0]) as i64, (i / dims[0]) as i64);
-            for (dx, dy) in [
-                (-1, 0),
-                (1, 0),
-                (0, -1),
-                (0, 1),
-                (-1, -1),
-                (-1, 1),
-                (1, -1),
-                (1, 1),
-            ] {
-                let (nx, ny) = (cx + dx, cy + dy);
-                if nx < 0 || ny < 0 || nx >= dims[0] as i64 || ny >= dims[1] as i64 {
-                    continue;
-                }
-                let j = ny as usize * dims[0] + nx as usize;
+            for (j, is_diagonal) in grid.neighbours8(i) {
                 if blocked[j] {
                     continue;
                 }
-                let step = if dx != 0 && dy != 0 { diagonal } else { cell };
+                let step = if is_diagonal { diagonal } else { cell };
                 if d + step < heuristic.distance[j] {
                     heuristic.distance[j] = d + step;
                     open.push(Entry(d + step, j));
@@ -122,18 +97,10 @@ impl RoadmapHeuristic {
         heuristic
     }
 
-    fn cell_index(&self, x: &[f64]) -> usize {
-        let index = |k: usize| {
-            let i = ((x[k] - self.origin[k]) / self.cell).floor();
-            i.clamp(0.0, (self.dims[k] - 1) as f64) as usize
-        };
-        index(1) * self.dims[0] + index(0)
-    }
-
     /// A lower bound (s) on the time for the position at `x` to reach the goal's position.
     pub fn time_to_goal(&self, x: &[f64]) -> f64 {
-        let d = self.distance[self.cell_index(x)];
-        let slack = 2.0 * self.cell * std::f64::consts::SQRT_2;
+        let d = self.distance[self.grid.clamped_cell_index(x)];
+        let slack = 2.0 * self.grid.cell * std::f64::consts::SQRT_2;
         ((d / OCTILE_EXCESS - slack).max(0.0)) / self.max_speed
     }
 }

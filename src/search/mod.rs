@@ -19,6 +19,7 @@ use rand::seq::SliceRandom;
 use serde::Serialize;
 
 use crate::primitive::PrimitiveLibrary;
+use crate::problem::grid::floor_cell;
 use crate::problem::{CollisionWorld, Problem};
 use crate::robot::MAX_NX;
 
@@ -156,7 +157,9 @@ impl std::hash::Hasher for CellHasher {
 }
 
 /// Nodes bucketed by position in square cells as wide as the largest position difference that
-/// can still be a duplicate, so a duplicate query looks at 3×3 cells only.
+/// can still be a duplicate, so a duplicate query looks at 3×3 cells only. Sparse (a hash map of
+/// the cells in use, on the unbounded grid anchored at the world origin), unlike the dense
+/// `MapGrid`s, with which it shares the cell of a point (`floor_cell`).
 struct DuplicateGrid {
     cell: f64,
     cells: HashMap<(i64, i64), Vec<u32>, std::hash::BuildHasherDefault<CellHasher>>,
@@ -172,8 +175,8 @@ impl DuplicateGrid {
 
     fn key(&self, s: &[f64]) -> (i64, i64) {
         (
-            (s[0] / self.cell).floor() as i64,
-            (s[1] / self.cell).floor() as i64,
+            floor_cell(s[0], self.cell) as i64,
+            floor_cell(s[1], self.cell) as i64,
         )
     }
 
