@@ -175,12 +175,7 @@ fn default_library(
         return Ok(crate::primitive::load_library(&path, robot)?);
     }
     eprintln!("generating the default library {} (once)", path.display());
-    let config = crate::primitive::RolloutConfig {
-        count: DEFAULT_LIBRARY_SIZE,
-        seed: 0,
-        ..Default::default()
-    };
-    let library = crate::primitive::rollout_library(robot, &config, true);
+    let library = crate::primitive::baseline_library(robot, DEFAULT_LIBRARY_SIZE, 0, true);
     crate::primitive::save_library(&library, robot, &path)?;
     Ok(library)
 }

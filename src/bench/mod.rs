@@ -30,13 +30,13 @@ use crate::diffusion::ModelSet;
 use crate::error::{InputError, write_atomic};
 use crate::parquet_io::{list_column, write_parquet};
 use crate::planner::{LibrarySource, PlannerParams, PrimitiveSource, plan};
-use crate::primitive::{PrimitiveLibrary, RolloutConfig, rollout_library};
+use crate::primitive::{PrimitiveLibrary, baseline_set};
 use crate::problem::{Problem, generate_instance};
 use crate::progress;
 use crate::seed::{Fingerprint, derive_seed, stable_hash_bytes};
 
-/// Purposes of derived seeds, so that no two random choices share a stream.
-const LIBRARY_SEED: u64 = 1;
+/// Purposes of derived seeds, so that no two random choices share a stream (1: the baseline
+/// libraries, `baseline_set`).
 const PLAN_SEED: u64 = 2;
 const MODEL_SEED: u64 = 3;
 
@@ -298,17 +298,12 @@ pub fn run(config: &BenchConfig, out: &Path, progress: bool) -> anyhow::Result<B
     let libraries: Vec<PrimitiveLibrary> = if pending.is_empty() {
         Vec::new()
     } else {
-        (0..config.trials)
-            .into_par_iter()
-            .map(|t| {
-                let rollout = RolloutConfig {
-                    count: config.library_size,
-                    seed: derive_seed(config.seed, &[LIBRARY_SEED, t as u64]),
-                    ..Default::default()
-                };
-                rollout_library(robot.as_ref(), &rollout, false)
-            })
-            .collect()
+        baseline_set(
+            robot.as_ref(),
+            config.library_size,
+            config.seed,
+            config.trials,
+        )
     };
     let jobs = if config.jobs == 0 {
         std::thread::available_parallelism().map_or(1, usize::from)

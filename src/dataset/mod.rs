@@ -27,14 +27,14 @@ pub use windows::window_starts;
 
 use crate::error::{InputError, write_atomic};
 use crate::planner::{LibrarySource, plan};
-use crate::primitive::{PrimitiveLibrary, RolloutConfig, rollout_library};
+use crate::primitive::{PrimitiveLibrary, baseline_set};
 use crate::problem::{AnytimeSolution, generate_instance};
 use crate::progress;
 use crate::robot::Robot;
 use crate::seed::{Fingerprint, derive_seed, rng_for};
 
-/// Purposes of derived seeds, so that no two random choices share a stream.
-const LIBRARY_SEED: u64 = 1;
+/// Purposes of derived seeds, so that no two random choices share a stream (1: the baseline
+/// libraries, `baseline_set`).
 const PLAN_SEED: u64 = 2;
 const WINDOW_SEED: u64 = 3;
 
@@ -156,16 +156,12 @@ pub fn run(
     let libraries: Vec<PrimitiveLibrary> = if pending.is_empty() {
         Vec::new()
     } else {
-        (0..config.repeats)
-            .map(|r| {
-                let rollout = RolloutConfig {
-                    count: config.library_size,
-                    seed: derive_seed(config.seed, &[LIBRARY_SEED, r as u64]),
-                    ..Default::default()
-                };
-                rollout_library(robot.as_ref(), &rollout, false)
-            })
-            .collect()
+        baseline_set(
+            robot.as_ref(),
+            config.library_size,
+            config.seed,
+            config.repeats,
+        )
     };
     let bar = progress::bar(
         pending.len() as u64,

@@ -6,7 +6,7 @@ use rayon::prelude::*;
 
 use super::{Primitive, PrimitiveLibrary, cut_into_pieces};
 use crate::robot::{MAX_NX, Robot};
-use crate::seed::rng_for;
+use crate::seed::{derive_seed, rng_for};
 use rand_chacha::ChaCha8Rng;
 
 /// Parameters of the rollout method (`dbtrain primitives --method rollout`).
@@ -119,6 +119,45 @@ pub fn rollout_library(
         robot: robot.name().to_string(),
         primitives,
     }
+}
+
+/// The baseline library of `count` primitives from `seed`: `rollout_library` with the default
+/// rollout settings. Every baseline dbtrain plans with (the dataset's repeats, the bench's trials,
+/// training's validation baseline, `plan`'s default library) is one of these, so that they
+/// differ only in size and seed.
+pub fn baseline_library(
+    robot: &dyn Robot,
+    count: usize,
+    seed: u64,
+    progress: bool,
+) -> PrimitiveLibrary {
+    let config = RolloutConfig {
+        count,
+        seed,
+        ..Default::default()
+    };
+    rollout_library(robot, &config, progress)
+}
+
+/// Purpose of the derived seeds of `baseline_set`; the jobs that use it (dataset, bench) number
+/// their other purposes from 2.
+const SET_SEED: u64 = 1;
+
+/// One baseline library of `count` primitives per trial (or repeat) `t` in `0..n` of a job
+/// seeded `seed`: `baseline_library` from `derive_seed(seed, &[1, t])`, so that every trial plans
+/// with its own draw. Built in parallel; each library depends only on its seed.
+pub fn baseline_set(robot: &dyn Robot, count: usize, seed: u64, n: usize) -> Vec<PrimitiveLibrary> {
+    (0..n)
+        .into_par_iter()
+        .map(|t| {
+            baseline_library(
+                robot,
+                count,
+                derive_seed(seed, &[SET_SEED, t as u64]),
+                false,
+            )
+        })
+        .collect()
 }
 
 /// A progress bar over candidate primitives (hidden unless `progress`).

@@ -6,7 +6,10 @@ mod generate;
 mod io;
 
 pub use bvp::{BvpConfig, BvpReport, bvp_library};
-pub use generate::{RolloutConfig, order_by_dispersion, random_canonical_state, rollout_library};
+pub use generate::{
+    RolloutConfig, baseline_library, baseline_set, order_by_dispersion, random_canonical_state,
+    rollout_library,
+};
 pub use io::{load_library, save_library};
 
 use rand::RngExt;
