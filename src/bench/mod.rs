@@ -18,7 +18,6 @@ use std::sync::atomic::{AtomicUsize, Ordering};
 use std::time::Instant;
 
 use anyhow::Context;
-use polars::prelude::{Column, DataFrame};
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
@@ -28,7 +27,7 @@ pub use report::{Machine, Summary, random_instances, random_table, regrets, summ
 use crate::check::{CheckOptions, check_trajectory};
 use crate::diffusion::ModelSet;
 use crate::error::{InputError, write_atomic};
-use crate::parquet_io::{list_column, write_parquet};
+use crate::parquet_io::TableWriter;
 use crate::planner::{LibrarySource, PlannerParams, PrimitiveSource, plan};
 use crate::primitive::{PrimitiveLibrary, baseline_set};
 use crate::problem::{Problem, generate_instance};
@@ -496,83 +495,26 @@ impl UnitContext<'_> {
 }
 
 /// One row per trial.
-fn write_results(trials: &[Trial], path: &Path) -> anyhow::Result<()> {
-    let text = |f: fn(&Trial) -> String| trials.iter().map(f).collect::<Vec<_>>();
-    let frame = DataFrame::new(
-        trials.len(),
-        vec![
-            Column::new("table".into(), text(|t| t.table.clone())),
-            Column::new("setting".into(), text(|t| t.setting.clone())),
-            Column::new(
-                "primitives0".into(),
-                trials
-                    .iter()
-                    .map(|t| t.primitives0 as u32)
-                    .collect::<Vec<_>>(),
-            ),
-            Column::new(
-                "delta0".into(),
-                trials.iter().map(|t| t.delta0).collect::<Vec<_>>(),
-            ),
-            Column::new("instance".into(), text(|t| t.instance.clone())),
-            Column::new(
-                "trial".into(),
-                trials.iter().map(|t| t.trial as u32).collect::<Vec<_>>(),
-            ),
-            Column::new("arm".into(), text(|t| t.arm.name().to_string())),
-            Column::new(
-                "solved".into(),
-                trials.iter().map(|t| t.solved).collect::<Vec<_>>(),
-            ),
-            Column::new(
-                "duration_s".into(),
-                trials.iter().map(|t| t.duration_s).collect::<Vec<_>>(),
-            ),
-            Column::new(
-                "first_cost".into(),
-                trials.iter().map(|t| t.first_cost).collect::<Vec<_>>(),
-            ),
-            Column::new(
-                "best_cost".into(),
-                trials.iter().map(|t| t.best_cost).collect::<Vec<_>>(),
-            ),
-            Column::new(
-                "solutions".into(),
-                trials
-                    .iter()
-                    .map(|t| t.solutions as u32)
-                    .collect::<Vec<_>>(),
-            ),
-            Column::new(
-                "rejected".into(),
-                trials.iter().map(|t| t.rejected as u32).collect::<Vec<_>>(),
-            ),
-            Column::new(
-                "iterations".into(),
-                trials
-                    .iter()
-                    .map(|t| t.iterations as u32)
-                    .collect::<Vec<_>>(),
-            ),
-            Column::new(
-                "loop_s".into(),
-                trials.iter().map(|t| t.loop_s).collect::<Vec<_>>(),
-            ),
-            Column::new(
-                "inference_s".into(),
-                trials.iter().map(|t| t.inference_s).collect::<Vec<_>>(),
-            ),
-            Column::new(
-                "duration_with_sampling_s".into(),
-                trials
-                    .iter()
-                    .map(Trial::duration_with_sampling_s)
-                    .collect::<Vec<_>>(),
-            ),
-            list_column("solution_times_s", trials, |t| &t.solution_times_s),
-            list_column("solution_costs", trials, |t| &t.solution_costs),
-        ],
-    )?;
-    write_parquet(frame, path)?;
-    Ok(())
+fn write_results(trials: &[Trial], path: &Path) -> Result<(), InputError> {
+    TableWriter::new(trials)
+        .text("table", |t| t.table.clone())
+        .text("setting", |t| t.setting.clone())
+        .u32("primitives0", |t| t.primitives0 as u32)
+        .f64("delta0", |t| t.delta0)
+        .text("instance", |t| t.instance.clone())
+        .u32("trial", |t| t.trial as u32)
+        .text("arm", |t| t.arm.name().to_string())
+        .bool("solved", |t| t.solved)
+        .opt_f64("duration_s", |t| t.duration_s)
+        .opt_f64("first_cost", |t| t.first_cost)
+        .opt_f64("best_cost", |t| t.best_cost)
+        .u32("solutions", |t| t.solutions as u32)
+        .u32("rejected", |t| t.rejected as u32)
+        .u32("iterations", |t| t.iterations as u32)
+        .f64("loop_s", |t| t.loop_s)
+        .f64("inference_s", |t| t.inference_s)
+        .opt_f64("duration_with_sampling_s", Trial::duration_with_sampling_s)
+        .list_f64("solution_times_s", |t| &t.solution_times_s)
+        .list_f64("solution_costs", |t| &t.solution_costs)
+        .write(path)
 }

@@ -2,11 +2,10 @@
 
 use std::path::Path;
 
-use polars::prelude::*;
 use serde::{Deserialize, Serialize};
 
 use crate::error::InputError;
-use crate::parquet_io::{Table, list_column, read_parquet, write_parquet};
+use crate::parquet_io::{Table, TableWriter, read_parquet};
 
 /// One training sample: a window of a solution, with its conditions.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -74,81 +73,43 @@ pub struct InstanceStats {
     pub wall_s: f64,
 }
 
-fn syntax(path: &Path, e: PolarsError) -> InputError {
-    InputError::Syntax {
-        file: path.display().to_string(),
-        message: e.to_string(),
-    }
-}
-
-fn u32s(name: &str, rows: &[DatasetRow], f: impl Fn(&DatasetRow) -> u32) -> Column {
-    Column::new(name.into(), rows.iter().map(f).collect::<Vec<u32>>())
-}
-
-fn f64s(name: &str, rows: &[DatasetRow], f: impl Fn(&DatasetRow) -> f64) -> Column {
-    Column::new(name.into(), rows.iter().map(f).collect::<Vec<f64>>())
-}
-
 /// Writes rows (of one length) as Parquet, atomically.
 pub fn write_rows(rows: &[DatasetRow], path: &Path) -> Result<(), InputError> {
-    let frame = DataFrame::new(
-        rows.len(),
-        vec![
-            u32s("instance", rows, |r| r.instance),
-            u32s("solution", rows, |r| r.solution),
-            u32s("length", rows, |r| r.length),
-            list_column("start", rows, |r| &r.start),
-            list_column("actions", rows, |r| &r.actions),
-            f64s("cost", rows, |r| r.cost),
-            f64s("rel_cost", rows, |r| r.rel_cost),
-            f64s("rel_loc", rows, |r| r.rel_loc),
-            f64s("width", rows, |r| r.width),
-            f64s("height", rows, |r| r.height),
-            f64s("density", rows, |r| r.density),
-            list_column("instance_start", rows, |r| &r.instance_start),
-            list_column("instance_goal", rows, |r| &r.instance_goal),
-        ],
-    )
-    .map_err(|e| syntax(path, e))?;
-    write_parquet(frame, path)
+    TableWriter::new(rows)
+        .u32("instance", |r| r.instance)
+        .u32("solution", |r| r.solution)
+        .u32("length", |r| r.length)
+        .list_f64("start", |r| &r.start)
+        .list_f64("actions", |r| &r.actions)
+        .f64("cost", |r| r.cost)
+        .f64("rel_cost", |r| r.rel_cost)
+        .f64("rel_loc", |r| r.rel_loc)
+        .f64("width", |r| r.width)
+        .f64("height", |r| r.height)
+        .f64("density", |r| r.density)
+        .list_f64("instance_start", |r| &r.instance_start)
+        .list_f64("instance_goal", |r| &r.instance_goal)
+        .write(path)
 }
 
 /// Writes the per-instance statistics as Parquet, atomically.
 pub fn write_stats(stats: &[InstanceStats], path: &Path) -> Result<(), InputError> {
-    let col = |name: &str, v: Vec<f64>| Column::new(name.into(), v);
-    let int = |name: &str, v: Vec<u32>| Column::new(name.into(), v);
-    let opt = |name: &str, v: Vec<Option<f64>>| Column::new(name.into(), v);
-    let flag = |name: &str, v: Vec<bool>| Column::new(name.into(), v);
-    let frame = DataFrame::new(
-        stats.len(),
-        vec![
-            int("instance", stats.iter().map(|s| s.instance).collect()),
-            flag("solved", stats.iter().map(|s| s.solved).collect()),
-            int(
-                "repeats_solved",
-                stats.iter().map(|s| s.repeats_solved).collect(),
-            ),
-            int("repeats", stats.iter().map(|s| s.repeats).collect()),
-            opt("best_cost", stats.iter().map(|s| s.best_cost).collect()),
-            opt(
-                "time_to_first_s",
-                stats.iter().map(|s| s.time_to_first_s).collect(),
-            ),
-            int("solutions", stats.iter().map(|s| s.solutions).collect()),
-            int("rows", stats.iter().map(|s| s.rows).collect()),
-            col("width", stats.iter().map(|s| s.width).collect()),
-            col("height", stats.iter().map(|s| s.height).collect()),
-            col("density", stats.iter().map(|s| s.density).collect()),
-            int("obstacles", stats.iter().map(|s| s.obstacles).collect()),
-            flag(
-                "hit_time_limit",
-                stats.iter().map(|s| s.hit_time_limit).collect(),
-            ),
-            col("wall_s", stats.iter().map(|s| s.wall_s).collect()),
-        ],
-    )
-    .map_err(|e| syntax(path, e))?;
-    write_parquet(frame, path)
+    TableWriter::new(stats)
+        .u32("instance", |s| s.instance)
+        .bool("solved", |s| s.solved)
+        .u32("repeats_solved", |s| s.repeats_solved)
+        .u32("repeats", |s| s.repeats)
+        .opt_f64("best_cost", |s| s.best_cost)
+        .opt_f64("time_to_first_s", |s| s.time_to_first_s)
+        .u32("solutions", |s| s.solutions)
+        .u32("rows", |s| s.rows)
+        .f64("width", |s| s.width)
+        .f64("height", |s| s.height)
+        .f64("density", |s| s.density)
+        .u32("obstacles", |s| s.obstacles)
+        .bool("hit_time_limit", |s| s.hit_time_limit)
+        .f64("wall_s", |s| s.wall_s)
+        .write(path)
 }
 
 /// Reads a rows file written by `write_rows`; errors name the file and the column.

@@ -13,15 +13,14 @@ mod config;
 use std::path::{Path, PathBuf};
 
 use anyhow::Context;
-use polars::prelude::{Column, DataFrame};
 use serde::{Deserialize, Serialize};
 
 pub use config::{Space, TuneConfig};
 
 use crate::bench::Machine;
 use crate::diffusion::{Diverged, TrainConfig, train};
-use crate::error::{read_text, write_atomic};
-use crate::parquet_io::{list_column, write_parquet};
+use crate::error::{InputError, read_text, write_atomic};
+use crate::parquet_io::TableWriter;
 use crate::progress;
 use crate::seed::Fingerprint;
 
@@ -294,79 +293,47 @@ fn report(
 }
 
 /// One row per trial × rung, with the trial's searched values.
-fn write_results(config: &TuneConfig, results: &[RungResult], path: &Path) -> anyhow::Result<()> {
-    let trials: Vec<TrainConfig> = results
+fn write_results(
+    config: &TuneConfig,
+    results: &[RungResult],
+    path: &Path,
+) -> Result<(), InputError> {
+    /// A result with its trial's config, that config described (`describe`) and its fractions.
+    struct Row<'a> {
+        result: &'a RungResult,
+        trial: TrainConfig,
+        text: [String; 8],
+        fractions: Vec<f64>,
+    }
+    let rows: Vec<Row> = results
         .iter()
-        .map(|r| config.trial(r.trial, r.epochs))
+        .map(|result| {
+            let trial = config.trial(result.trial, result.epochs);
+            Row {
+                result,
+                text: describe(&trial),
+                fractions: trial.fractions(),
+                trial,
+            }
+        })
         .collect();
-    let text =
-        |i: usize| -> Vec<String> { trials.iter().map(|c| describe(c)[i].clone()).collect() };
-    let fractions: Vec<Vec<f64>> = trials.iter().map(TrainConfig::fractions).collect();
-    let frame = DataFrame::new(
-        results.len(),
-        vec![
-            Column::new(
-                "trial".into(),
-                results.iter().map(|r| r.trial as u32).collect::<Vec<_>>(),
-            ),
-            Column::new(
-                "rung".into(),
-                results.iter().map(|r| r.rung as u32).collect::<Vec<_>>(),
-            ),
-            Column::new(
-                "epochs".into(),
-                results.iter().map(|r| r.epochs as u32).collect::<Vec<_>>(),
-            ),
-            Column::new(
-                "score".into(),
-                results.iter().map(|r| r.score).collect::<Vec<_>>(),
-            ),
-            Column::new(
-                "hidden".into(),
-                trials
-                    .iter()
-                    .map(|c| c.model.hidden as u32)
-                    .collect::<Vec<_>>(),
-            ),
-            Column::new(
-                "depth".into(),
-                trials
-                    .iter()
-                    .map(|c| c.model.depth as u32)
-                    .collect::<Vec<_>>(),
-            ),
-            Column::new(
-                "learning_rate".into(),
-                trials
-                    .iter()
-                    .map(|c| c.training.learning_rate)
-                    .collect::<Vec<_>>(),
-            ),
-            Column::new(
-                "steps".into(),
-                trials
-                    .iter()
-                    .map(|c| c.model.steps as u32)
-                    .collect::<Vec<_>>(),
-            ),
-            Column::new("schedule".into(), text(4)),
-            Column::new("conditions".into(), text(5)),
-            list_column("fractions", &fractions, |f| f.as_slice()),
-            Column::new(
-                "rel_cost_weighting".into(),
-                trials
-                    .iter()
-                    .map(|c| c.training.rel_cost_weighting)
-                    .collect::<Vec<_>>(),
-            ),
-            Column::new(
-                "wall_s".into(),
-                results.iter().map(|r| r.wall_s).collect::<Vec<_>>(),
-            ),
-        ],
-    )?;
-    write_parquet(frame, path)?;
-    Ok(())
+    TableWriter::new(&rows)
+        .u32("trial", |r| r.result.trial as u32)
+        .u32("rung", |r| r.result.rung as u32)
+        .u32("epochs", |r| r.result.epochs as u32)
+        .opt_f64("score", |r| r.result.score)
+        .u32("hidden", |r| r.trial.model.hidden as u32)
+        .u32("depth", |r| r.trial.model.depth as u32)
+        .f64("learning_rate", |r| r.trial.training.learning_rate)
+        .u32("steps", |r| r.trial.model.steps as u32)
+        .text("schedule", |r| r.text[4].clone())
+        .text("conditions", |r| r.text[5].clone())
+        .list_f64("fractions", |r| &r.fractions)
+        .bool("rel_cost_weighting", |r| {
+            r.trial.training.rel_cost_weighting
+        })
+        .f64("wall_s", |r| r.result.wall_s)
+        .write(path)
 }
 
 #[cfg(test)]
