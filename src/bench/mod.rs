@@ -18,7 +18,6 @@ use std::sync::atomic::{AtomicUsize, Ordering};
 use std::time::Instant;
 
 use anyhow::Context;
-use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
 pub use config::{BenchConfig, Setting, Sweep};
@@ -207,11 +206,6 @@ fn inputs_fingerprint(config: &BenchConfig) -> Result<u64, InputError> {
     Ok(stable_hash_bytes(&bytes))
 }
 
-/// Reads a part, checking that it was made with these inputs; None when the file is absent.
-fn read_part(path: &Path, fingerprint: u64) -> Result<Option<Part>, InputError> {
-    crate::parts::read_part(path, fingerprint, "bench")
-}
-
 impl crate::parts::Stamped for Part {
     fn fingerprint(&self) -> u64 {
         self.fingerprint
@@ -287,23 +281,20 @@ pub fn run(config: &BenchConfig, out: &Path, progress: bool) -> anyhow::Result<B
                 })
         })
         .collect();
-    let mut pending = Vec::new();
-    for unit in &units {
-        if read_part(&part_path(out, unit, &instances), fingerprint)?.is_none() {
-            pending.push(*unit);
-        }
-    }
-    let skipped = units.len() - pending.len();
-    let libraries: Vec<PrimitiveLibrary> = if pending.is_empty() {
-        Vec::new()
-    } else {
+    let job = crate::parts::Job {
+        kind: "bench",
+        fingerprint,
+        part_path: |unit: &Unit| part_path(out, unit, &instances),
+    };
+    let pending = job.pending::<Unit, Part>(&units)?;
+    let libraries = pending.setup(|| {
         baseline_set(
             robot.as_ref(),
             config.library_size,
             config.seed,
             config.trials,
         )
-    };
+    });
     let jobs = if config.jobs == 0 {
         std::thread::available_parallelism().map_or(1, usize::from)
     } else {
@@ -314,15 +305,12 @@ pub fn run(config: &BenchConfig, out: &Path, progress: bool) -> anyhow::Result<B
         .build()
         .context("cannot start the bench's worker threads")?;
     let bar = progress::bar(
-        pending.len() as u64,
+        pending.units.len() as u64,
         progress,
         "{prefix} [{bar:30}] {pos}/{len} setting×instance units {msg} (ETA {eta})",
     );
     bar.set_prefix(format!("bench {}", config.name));
-    let (solved, done) = (
-        [AtomicUsize::new(0), AtomicUsize::new(0)],
-        AtomicUsize::new(0),
-    );
+    let solved = [AtomicUsize::new(0), AtomicUsize::new(0)];
     let context = UnitContext {
         config,
         settings: &settings,
@@ -330,7 +318,9 @@ pub fn run(config: &BenchConfig, out: &Path, progress: bool) -> anyhow::Result<B
         libraries: &libraries,
     };
     pool.install(|| {
-        pending.par_iter().try_for_each_init(
+        job.run(
+            &pending,
+            &bar,
             || {
                 let models = ModelSet::load(&config.model, robot.clone())?;
                 Ok::<_, anyhow::Error>(match config.sampling_steps {
@@ -338,7 +328,7 @@ pub fn run(config: &BenchConfig, out: &Path, progress: bool) -> anyhow::Result<B
                     None => models,
                 })
             },
-            |models, unit| -> anyhow::Result<()> {
+            |models, unit| {
                 let models = models
                     .as_ref()
                     .map_err(|e| anyhow::anyhow!("model: {e:#}"))?;
@@ -347,30 +337,26 @@ pub fn run(config: &BenchConfig, out: &Path, progress: bool) -> anyhow::Result<B
                     let arm = usize::from(t.arm == Arm::Model);
                     solved[arm].fetch_add(usize::from(t.solved), Ordering::Relaxed);
                 }
-                let part = Part {
+                Ok(Part {
                     fingerprint,
                     trials,
-                };
-                crate::parts::write_part(&part_path(out, unit, &instances), &part)?;
-                let n = (done.fetch_add(1, Ordering::Relaxed) + 1) * config.trials;
-                bar.set_message(format!(
+                })
+            },
+            |_, done| {
+                let n = done * config.trials;
+                format!(
                     "solved: baseline {}/{n}, model {}/{n}",
                     solved[0].load(Ordering::Relaxed),
                     solved[1].load(Ordering::Relaxed)
-                ));
-                bar.inc(1);
-                Ok(())
+                )
             },
         )
     })?;
-    bar.finish_and_clear();
-    let mut trials = Vec::new();
-    for unit in &units {
-        let path = part_path(out, unit, &instances);
-        let part = read_part(&path, fingerprint)?
-            .with_context(|| format!("{} vanished during the run", path.display()))?;
-        trials.extend(part.trials);
-    }
+    let trials: Vec<Trial> = job
+        .collect::<Unit, Part>(&units)?
+        .into_iter()
+        .flat_map(|part| part.trials)
+        .collect();
     write_results(&trials, &out.join("results.parquet"))?;
     let machine = Machine::this(jobs);
     let summaries = summarize(&trials);
@@ -388,8 +374,8 @@ pub fn run(config: &BenchConfig, out: &Path, progress: bool) -> anyhow::Result<B
     )?;
     Ok(BenchRun {
         out: out.to_path_buf(),
-        processed: pending.len(),
-        skipped,
+        processed: pending.units.len(),
+        skipped: pending.skipped,
         trials,
         wall_s: clock.elapsed().as_secs_f64(),
     })

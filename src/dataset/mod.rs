@@ -17,7 +17,6 @@ use std::sync::atomic::{AtomicUsize, Ordering};
 use std::time::Instant;
 
 use anyhow::Context;
-use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
 pub use config::DatasetConfig;
@@ -145,56 +144,48 @@ pub fn run(
     }
     write_atomic(&out.join("config.toml"), config.to_toml().as_bytes())?;
     let mine: Vec<usize> = (0..config.instances).filter(|&i| shard.owns(i)).collect();
-    let mut pending = Vec::new();
-    for &i in &mine {
-        if read_part(&part_path(out, i), config)?.is_none() {
-            pending.push(i);
-        }
-    }
-    let skipped = mine.len() - pending.len();
+    let job = crate::parts::Job {
+        kind: "dataset",
+        fingerprint: config.fingerprint(),
+        part_path: |&index: &usize| part_path(out, index),
+    };
+    let pending = job.pending::<usize, Part>(&mine)?;
     let robot = config.robot_model();
-    let libraries: Vec<PrimitiveLibrary> = if pending.is_empty() {
-        Vec::new()
-    } else {
+    let libraries = pending.setup(|| {
         baseline_set(
             robot.as_ref(),
             config.library_size,
             config.seed,
             config.repeats,
         )
-    };
+    });
     let bar = progress::bar(
-        pending.len() as u64,
+        pending.units.len() as u64,
         progress,
         "{prefix} [{bar:30}] {pos}/{len} instances {msg} (ETA {eta})",
     );
     bar.set_prefix(format!("dataset {}", config.name));
-    let (done, solved) = (AtomicUsize::new(0), AtomicUsize::new(0));
-    pending
-        .par_iter()
-        .try_for_each(|&index| -> anyhow::Result<()> {
-            let part = solve_instance(config, robot.as_ref(), &libraries, index, out)?;
-            crate::parts::write_part(&part_path(out, index), &part)?;
-            let n = done.fetch_add(1, Ordering::Relaxed) + 1;
+    let solved = AtomicUsize::new(0);
+    job.run(
+        &pending,
+        &bar,
+        || (),
+        |(), &index| solve_instance(config, robot.as_ref(), &libraries, index, out),
+        |part, n| {
             let s = solved.fetch_add(usize::from(part.stats.solved), Ordering::Relaxed)
                 + usize::from(part.stats.solved);
             let minutes = clock.elapsed().as_secs_f64() / 60.0;
-            bar.set_message(format!(
-                "{:.1}/min, solved {s}/{n}",
-                n as f64 / minutes.max(1e-9)
-            ));
-            bar.inc(1);
-            Ok(())
-        })?;
-    bar.finish_and_clear();
+            format!("{:.1}/min, solved {s}/{n}", n as f64 / minutes.max(1e-9))
+        },
+    )?;
     let complete = (0..config.instances).all(|i| part_path(out, i).exists());
     if complete {
         merge(config, out)?;
     }
     Ok(RunSummary {
-        processed: pending.len(),
+        processed: pending.units.len(),
         solved: solved.into_inner(),
-        skipped,
+        skipped: pending.skipped,
         merged: complete,
         wall_s: clock.elapsed().as_secs_f64(),
     })
