@@ -18,8 +18,6 @@ use std::sync::atomic::{AtomicUsize, Ordering};
 use std::time::Instant;
 
 use anyhow::Context;
-use polars::prelude::{Column, DataFrame};
-use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
 pub use crate::trial::{Arm, Trial};
@@ -28,16 +26,16 @@ pub use report::{Machine, Summary, random_instances, random_table, regrets, summ
 
 use crate::error::{InputError, write_atomic};
 use crate::learn::ModelSet;
-use crate::parquet_io::{list_column, write_parquet};
+use crate::parquet_io::TableWriter;
 use crate::planner::{LibrarySource, PlannerParams, PrimitiveSource};
-use crate::primitive::{PrimitiveLibrary, RolloutConfig, rollout_library};
+use crate::primitive::{PrimitiveLibrary, baseline_set};
 use crate::problem::{Problem, generate_instance};
 use crate::progress;
 use crate::seed::{Fingerprint, derive_seed, stable_hash_bytes};
 use crate::trial::{TrialLabel, run_trial};
 
-/// Purposes of derived seeds, so that no two random choices share a stream.
-const LIBRARY_SEED: u64 = 1;
+/// Purposes of derived seeds, so that no two random choices share a stream (1: the baseline
+/// libraries, `baseline_set`).
 const PLAN_SEED: u64 = 2;
 const MODEL_SEED: u64 = 3;
 
@@ -137,11 +135,6 @@ fn inputs_fingerprint(config: &BenchConfig) -> Result<u64, InputError> {
     Ok(stable_hash_bytes(&bytes))
 }
 
-/// Reads a part, checking that it was made with these inputs; None when the file is absent.
-fn read_part(path: &Path, fingerprint: u64) -> Result<Option<Part>, InputError> {
-    crate::parts::read_part(path, fingerprint, "bench")
-}
-
 impl crate::parts::Stamped for Part {
     fn fingerprint(&self) -> u64 {
         self.fingerprint
@@ -220,28 +213,20 @@ pub fn run(config: &BenchConfig, out: &Path, progress: bool) -> anyhow::Result<B
                 })
         })
         .collect();
-    let mut pending = Vec::new();
-    for unit in &units {
-        if read_part(&part_path(out, unit, &instances), fingerprint)?.is_none() {
-            pending.push(*unit);
-        }
-    }
-    let skipped = units.len() - pending.len();
-    let libraries: Vec<PrimitiveLibrary> = if pending.is_empty() {
-        Vec::new()
-    } else {
-        (0..config.trials)
-            .into_par_iter()
-            .map(|t| {
-                let rollout = RolloutConfig {
-                    count: config.library_size,
-                    seed: derive_seed(config.seed, &[LIBRARY_SEED, t as u64]),
-                    ..Default::default()
-                };
-                rollout_library(robot.as_ref(), &rollout, false)
-            })
-            .collect()
+    let job = crate::parts::Job {
+        kind: "bench",
+        fingerprint,
+        part_path: |unit: &Unit| part_path(out, unit, &instances),
     };
+    let pending = job.pending::<Unit, Part>(&units)?;
+    let libraries = pending.setup(|| {
+        baseline_set(
+            robot.as_ref(),
+            config.library_size,
+            config.seed,
+            config.trials,
+        )
+    });
     let jobs = if config.jobs == 0 {
         std::thread::available_parallelism().map_or(1, usize::from)
     } else {
@@ -252,15 +237,12 @@ pub fn run(config: &BenchConfig, out: &Path, progress: bool) -> anyhow::Result<B
         .build()
         .context("cannot start the bench's worker threads")?;
     let bar = progress::bar(
-        pending.len() as u64,
+        pending.units.len() as u64,
         progress,
         "{prefix} [{bar:30}] {pos}/{len} setting×instance units {msg} (ETA {eta})",
     );
     bar.set_prefix(format!("bench {}", config.name));
-    let (solved, done) = (
-        [AtomicUsize::new(0), AtomicUsize::new(0)],
-        AtomicUsize::new(0),
-    );
+    let solved = [AtomicUsize::new(0), AtomicUsize::new(0)];
     let context = UnitContext {
         config,
         settings: &settings,
@@ -268,7 +250,9 @@ pub fn run(config: &BenchConfig, out: &Path, progress: bool) -> anyhow::Result<B
         libraries: &libraries,
     };
     pool.install(|| {
-        pending.par_iter().try_for_each_init(
+        job.run(
+            &pending,
+            &bar,
             || {
                 let models = ModelSet::load(&config.model, robot.clone())?;
                 Ok::<_, anyhow::Error>(match config.sampling_steps {
@@ -276,7 +260,7 @@ pub fn run(config: &BenchConfig, out: &Path, progress: bool) -> anyhow::Result<B
                     None => models,
                 })
             },
-            |models, unit| -> anyhow::Result<()> {
+            |models, unit| {
                 let models = models
                     .as_ref()
                     .map_err(|e| anyhow::anyhow!("model: {e:#}"))?;
@@ -285,30 +269,26 @@ pub fn run(config: &BenchConfig, out: &Path, progress: bool) -> anyhow::Result<B
                     let arm = usize::from(t.arm == Arm::Model);
                     solved[arm].fetch_add(usize::from(t.solved), Ordering::Relaxed);
                 }
-                let part = Part {
+                Ok(Part {
                     fingerprint,
                     trials,
-                };
-                crate::parts::write_part(&part_path(out, unit, &instances), &part)?;
-                let n = (done.fetch_add(1, Ordering::Relaxed) + 1) * config.trials;
-                bar.set_message(format!(
+                })
+            },
+            |_, done| {
+                let n = done * config.trials;
+                format!(
                     "solved: baseline {}/{n}, model {}/{n}",
                     solved[0].load(Ordering::Relaxed),
                     solved[1].load(Ordering::Relaxed)
-                ));
-                bar.inc(1);
-                Ok(())
+                )
             },
         )
     })?;
-    bar.finish_and_clear();
-    let mut trials = Vec::new();
-    for unit in &units {
-        let path = part_path(out, unit, &instances);
-        let part = read_part(&path, fingerprint)?
-            .with_context(|| format!("{} vanished during the run", path.display()))?;
-        trials.extend(part.trials);
-    }
+    let trials: Vec<Trial> = job
+        .collect::<Unit, Part>(&units)?
+        .into_iter()
+        .flat_map(|part| part.trials)
+        .collect();
     write_results(&trials, &out.join("results.parquet"))?;
     let machine = Machine::this(jobs);
     let summaries = summarize(&trials);
@@ -326,8 +306,8 @@ pub fn run(config: &BenchConfig, out: &Path, progress: bool) -> anyhow::Result<B
     )?;
     Ok(BenchRun {
         out: out.to_path_buf(),
-        processed: pending.len(),
-        skipped,
+        processed: pending.units.len(),
+        skipped: pending.skipped,
         trials,
         wall_s: clock.elapsed().as_secs_f64(),
     })
@@ -385,83 +365,26 @@ impl UnitContext<'_> {
 }
 
 /// One row per trial.
-fn write_results(trials: &[Trial], path: &Path) -> anyhow::Result<()> {
-    let text = |f: fn(&Trial) -> String| trials.iter().map(f).collect::<Vec<_>>();
-    let frame = DataFrame::new(
-        trials.len(),
-        vec![
-            Column::new("table".into(), text(|t| t.table.clone())),
-            Column::new("setting".into(), text(|t| t.setting.clone())),
-            Column::new(
-                "primitives0".into(),
-                trials
-                    .iter()
-                    .map(|t| t.primitives0 as u32)
-                    .collect::<Vec<_>>(),
-            ),
-            Column::new(
-                "delta0".into(),
-                trials.iter().map(|t| t.delta0).collect::<Vec<_>>(),
-            ),
-            Column::new("instance".into(), text(|t| t.instance.clone())),
-            Column::new(
-                "trial".into(),
-                trials.iter().map(|t| t.trial as u32).collect::<Vec<_>>(),
-            ),
-            Column::new("arm".into(), text(|t| t.arm.name().to_string())),
-            Column::new(
-                "solved".into(),
-                trials.iter().map(|t| t.solved).collect::<Vec<_>>(),
-            ),
-            Column::new(
-                "duration_s".into(),
-                trials.iter().map(|t| t.duration_s).collect::<Vec<_>>(),
-            ),
-            Column::new(
-                "first_cost".into(),
-                trials.iter().map(|t| t.first_cost).collect::<Vec<_>>(),
-            ),
-            Column::new(
-                "best_cost".into(),
-                trials.iter().map(|t| t.best_cost).collect::<Vec<_>>(),
-            ),
-            Column::new(
-                "solutions".into(),
-                trials
-                    .iter()
-                    .map(|t| t.solutions as u32)
-                    .collect::<Vec<_>>(),
-            ),
-            Column::new(
-                "rejected".into(),
-                trials.iter().map(|t| t.rejected as u32).collect::<Vec<_>>(),
-            ),
-            Column::new(
-                "iterations".into(),
-                trials
-                    .iter()
-                    .map(|t| t.iterations as u32)
-                    .collect::<Vec<_>>(),
-            ),
-            Column::new(
-                "loop_s".into(),
-                trials.iter().map(|t| t.loop_s).collect::<Vec<_>>(),
-            ),
-            Column::new(
-                "inference_s".into(),
-                trials.iter().map(|t| t.inference_s).collect::<Vec<_>>(),
-            ),
-            Column::new(
-                "duration_with_sampling_s".into(),
-                trials
-                    .iter()
-                    .map(Trial::duration_with_sampling_s)
-                    .collect::<Vec<_>>(),
-            ),
-            list_column("solution_times_s", trials, |t| &t.solution_times_s),
-            list_column("solution_costs", trials, |t| &t.solution_costs),
-        ],
-    )?;
-    write_parquet(frame, path)?;
-    Ok(())
+fn write_results(trials: &[Trial], path: &Path) -> Result<(), InputError> {
+    TableWriter::new(trials)
+        .text("table", |t| t.table.clone())
+        .text("setting", |t| t.setting.clone())
+        .u32("primitives0", |t| t.primitives0 as u32)
+        .f64("delta0", |t| t.delta0)
+        .text("instance", |t| t.instance.clone())
+        .u32("trial", |t| t.trial as u32)
+        .text("arm", |t| t.arm.name().to_string())
+        .bool("solved", |t| t.solved)
+        .opt_f64("duration_s", |t| t.duration_s)
+        .opt_f64("first_cost", |t| t.first_cost)
+        .opt_f64("best_cost", |t| t.best_cost)
+        .u32("solutions", |t| t.solutions as u32)
+        .u32("rejected", |t| t.rejected as u32)
+        .u32("iterations", |t| t.iterations as u32)
+        .f64("loop_s", |t| t.loop_s)
+        .f64("inference_s", |t| t.inference_s)
+        .opt_f64("duration_with_sampling_s", Trial::duration_with_sampling_s)
+        .list_f64("solution_times_s", |t| &t.solution_times_s)
+        .list_f64("solution_costs", |t| &t.solution_costs)
+        .write(path)
 }

@@ -44,12 +44,7 @@ pub fn primitives(args: &PrimitivesArgs) -> anyhow::Result<()> {
     let clock = std::time::Instant::now();
     let library = match args.method {
         PrimitiveMethod::Rollout => {
-            let config = crate::primitive::RolloutConfig {
-                count,
-                seed,
-                ..Default::default()
-            };
-            crate::primitive::rollout_library(model.as_ref(), &config, true)
+            crate::primitive::baseline_library(model.as_ref(), count, seed, true)
         }
         PrimitiveMethod::Bvp => {
             let config = crate::primitive::BvpConfig {

@@ -12,7 +12,7 @@ use super::TrainConfig;
 use crate::dataset::DatasetConfig;
 use crate::error::write_atomic;
 use crate::planner::{LibrarySource, PlannerParams, PrimitiveSource, default_params};
-use crate::primitive::{RolloutConfig, rollout_library};
+use crate::primitive::baseline_library;
 use crate::problem::{Problem, generate_instance};
 use crate::robot::Robot;
 use crate::seed::derive_seed;
@@ -147,13 +147,10 @@ pub(super) fn baseline_trials(
             ),
         }
     }
-    let library = rollout_library(
+    let library = baseline_library(
         robot,
-        &RolloutConfig {
-            count: config.evaluation.library_size,
-            seed: derive_seed(config.evaluation.seed, &[1]),
-            ..Default::default()
-        },
+        config.evaluation.library_size,
+        derive_seed(config.evaluation.seed, &[1]),
         false,
     );
     let file = BaselineFile {

@@ -3,11 +3,11 @@
 
 use std::path::Path;
 
-use polars::prelude::*;
 use serde::{Deserialize, Serialize};
 
 use super::run::State;
 use crate::error::write_atomic;
+use crate::parquet_io::TableWriter;
 
 /// One line of the metrics table.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -23,28 +23,12 @@ pub struct Metric {
 }
 
 pub(super) fn write_metrics(metrics: &[Metric], path: &Path) -> anyhow::Result<()> {
-    let frame = DataFrame::new(
-        metrics.len(),
-        vec![
-            Column::new(
-                "epoch".into(),
-                metrics.iter().map(|m| m.epoch as u32).collect::<Vec<_>>(),
-            ),
-            Column::new(
-                "length".into(),
-                metrics.iter().map(|m| m.length as u32).collect::<Vec<_>>(),
-            ),
-            Column::new(
-                "loss".into(),
-                metrics.iter().map(|m| m.loss).collect::<Vec<_>>(),
-            ),
-            Column::new(
-                "score".into(),
-                metrics.iter().map(|m| m.score).collect::<Vec<_>>(),
-            ),
-        ],
-    )?;
-    crate::parquet_io::write_parquet(frame, path)?;
+    TableWriter::new(metrics)
+        .u32("epoch", |m| m.epoch as u32)
+        .u32("length", |m| m.length as u32)
+        .f64("loss", |m| m.loss)
+        .opt_f64("score", |m| m.score)
+        .write(path)?;
     Ok(())
 }
 
