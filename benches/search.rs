@@ -40,7 +40,6 @@ fn main() {
             ..Default::default()
         };
         let full = rollout_library(problem.robot.as_ref(), &config, false);
-        let world = problem.world();
         for (count, max_candidates) in [(design_n0(robot), 10), (1000, 10), (1000, usize::MAX)] {
             let library = full.prefix(count);
             let index = primitive_index(&problem, &library);
@@ -53,14 +52,7 @@ fn main() {
             let (mut times, mut rates, mut costs, mut solved) =
                 (Vec::new(), Vec::new(), Vec::new(), 0);
             for seed in 0..seeds {
-                let outcome = search(
-                    &problem,
-                    &world,
-                    &library,
-                    &index,
-                    &params,
-                    &mut rng_for(seed, 0),
-                );
+                let outcome = search(&problem, &library, &index, &params, &mut rng_for(seed, 0));
                 rates.push(outcome.stats.expansions_per_s());
                 match outcome.solution {
                     Some(s) => {

@@ -69,20 +69,11 @@ fn main() {
                 .iter()
                 .zip(&problems)
                 .map(|(entry, problem)| {
-                    let world = problem.world();
                     let clock = Instant::now();
-                    let result = optimize(
-                        problem,
-                        &world,
-                        &entry.states,
-                        &entry.actions,
-                        true,
-                        &params,
-                    );
+                    let result = optimize(problem, &entry.states, &entry.actions, true, &params);
                     let time_s = clock.elapsed().as_secs_f64();
                     let report = check_trajectory(
                         problem,
-                        &world,
                         &result.states,
                         &result.actions,
                         &CheckOptions::default(),

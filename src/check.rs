@@ -4,7 +4,7 @@
 
 use serde::Serialize;
 
-use crate::problem::{CollisionWorld, Problem};
+use crate::problem::Problem;
 use crate::robot::MAX_NX;
 
 /// How much each quantity may deviate and still count as feasible (dynobench's values).
@@ -183,14 +183,14 @@ pub struct CheckReport {
 }
 
 /// Checks a trajectory (`states` x₀..x_K, `actions` u₀..u_{K−1}, already shape-validated) against
-/// `problem`, using `world` for collisions.
+/// `problem`, using its collision world.
 pub fn check_trajectory(
     problem: &Problem,
-    world: &CollisionWorld,
     states: &[Vec<f64>],
     actions: &[Vec<f64>],
     options: &CheckOptions,
 ) -> CheckReport {
+    let world = problem.world();
     let robot = problem.robot.as_ref();
     let tol = options.tolerances;
     let jump = options.max_jump.unwrap_or(0.0);

@@ -51,7 +51,7 @@ pub fn render(
     out: &Path,
     width: u32,
 ) -> anyhow::Result<()> {
-    let env = &problem.environment;
+    let env = &problem.environment();
     let aspect = (env.max[1] - env.min[1]) / (env.max[0] - env.min[0]);
     let height = ((width as f64 - 60.0) * aspect + 90.0)
         .round()
@@ -136,7 +136,7 @@ fn draw<DB: DrawingBackend>(
 where
     DB::ErrorType: 'static,
 {
-    let env = &problem.environment;
+    let env = &problem.environment();
     let robot = problem.robot.as_ref();
     root.fill(&WHITE).map_err(plot_error)?;
     let mut builder = ChartBuilder::on(root);

@@ -107,19 +107,11 @@ pub fn run_trial(
     label: TrialLabel,
 ) -> Trial {
     let outcome = plan(problem, source, params, seed);
-    let world = problem.world();
     let accepted: Vec<_> = outcome
         .solutions
         .iter()
         .filter(|s| {
-            check_trajectory(
-                problem,
-                &world,
-                &s.states,
-                &s.actions,
-                &CheckOptions::default(),
-            )
-            .feasible
+            check_trajectory(problem, &s.states, &s.actions, &CheckOptions::default()).feasible
         })
         .collect();
     Trial {

@@ -18,7 +18,7 @@ fn check(
     actions: &[Vec<f64>],
     options: CheckOptions,
 ) -> CheckReport {
-    check_trajectory(problem, &problem.world(), states, actions, &options)
+    check_trajectory(problem, states, actions, &options)
 }
 
 #[test]
@@ -175,7 +175,7 @@ fn a_value_that_is_not_a_number_is_never_feasible() {
 fn a_state_inside_an_obstacle_is_a_collision() {
     let (problem, solution) = load("car1_v0", "bugtrap_0");
     let mut states = solution.states.clone();
-    let wall = problem.environment.obstacles[0].center; // the right wall of the trap
+    let wall = problem.environment().obstacles[0].center; // the right wall of the trap
     states[60] = vec![wall[0], wall[1], 0.0, 0.0];
     let report = check(
         &problem,
@@ -211,7 +211,7 @@ fn a_wrong_start_is_reported_and_a_state_outside_the_map_too() {
     let (problem, solution) = load("unicycle1_v0", "bugtrap_0");
     let mut states = solution.states.clone();
     states[0][0] += 0.2;
-    states[100][0] = problem.environment.max[0] + 0.5;
+    states[100][0] = problem.environment().max[0] + 0.5;
     let report = check(
         &problem,
         &states,

@@ -113,7 +113,7 @@ fn solution_yaml_round_trips() {
     // Problems round trip too.
     let text = problem.to_yaml();
     let reread = Problem::from_yaml(&text, "roundtrip.yaml").unwrap();
-    assert_eq!(reread.environment, problem.environment);
+    assert_eq!(reread.environment(), problem.environment());
     assert_eq!(
         (reread.start.clone(), reread.goal.clone()),
         (problem.start.clone(), problem.goal.clone())

@@ -145,7 +145,7 @@ fn grid_search_agrees_with_brute_force() {
     let problem = Problem::from_yaml(&text, "many.yaml").unwrap();
     let world = problem.world();
     let single: Vec<_> = problem
-        .environment
+        .environment()
         .obstacles
         .iter()
         .map(|o| dbtrain::problem::CollisionWorld::new(std::slice::from_ref(o)))

@@ -129,10 +129,10 @@ fn generated_instances_hit_their_density_with_free_separated_ends() {
             // The file is a plain problem that loads, with the same map, start and goal.
             let yaml = instance.to_yaml();
             let problem = Problem::from_yaml(&yaml, &what).unwrap();
-            let env = &problem.environment;
+            let env = &problem.environment();
             assert_eq!(env.min, [0.0, 0.0]);
             assert_eq!(env.max, [g.width, g.height]);
-            assert_eq!(env.obstacles, instance.problem.environment.obstacles);
+            assert_eq!(env.obstacles, instance.problem.environment().obstacles);
             assert_eq!(env.obstacles.len(), g.obstacle_count);
             assert_eq!(problem.start, instance.problem.start);
             assert_eq!(problem.goal, instance.problem.goal);
@@ -168,7 +168,7 @@ fn the_density_range_is_respected_at_its_ends() {
         ..InstanceParams::default()
     };
     let instance = generate_instance(robot("unicycle1_v0"), &empty, 0, 0).unwrap();
-    assert!(instance.problem.environment.obstacles.is_empty());
+    assert!(instance.problem.environment().obstacles.is_empty());
     let dense = InstanceParams {
         density_range: [0.5, 0.5],
         ..InstanceParams::default()

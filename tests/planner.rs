@@ -62,7 +62,6 @@ fn every_canonical_problem_is_solved_with_three_seeds_within_an_iteration_budget
             });
             let report = check_trajectory(
                 &problem,
-                &problem.world(),
                 &first.states,
                 &first.actions,
                 &CheckOptions::default(),
@@ -88,14 +87,7 @@ fn the_anytime_list_improves_and_every_entry_is_feasible() {
     }
     for s in &outcome.solutions {
         assert!(
-            check_trajectory(
-                &problem,
-                &problem.world(),
-                &s.states,
-                &s.actions,
-                &CheckOptions::default()
-            )
-            .feasible
+            check_trajectory(&problem, &s.states, &s.actions, &CheckOptions::default()).feasible
         );
     }
     assert_eq!(

@@ -189,14 +189,7 @@ fn search_solves_every_canonical_problem_within_delta() {
             time_limit_s: common::SAFETY_NET_S,
             ..Default::default()
         };
-        let outcome = search(
-            &problem,
-            &problem.world(),
-            &library,
-            &index,
-            &params,
-            &mut rng_for(0, 0),
-        );
+        let outcome = search(&problem, &library, &index, &params, &mut rng_for(0, 0));
         let solution = outcome
             .solution
             .unwrap_or_else(|| panic!("{robot}/{instance}: no solution ({:?})", outcome.stats));
@@ -204,13 +197,7 @@ fn search_solves_every_canonical_problem_within_delta() {
             max_jump: Some(delta),
             ..Default::default()
         };
-        let report = check_trajectory(
-            &problem,
-            &problem.world(),
-            &solution.states,
-            &solution.actions,
-            &options,
-        );
+        let report = check_trajectory(&problem, &solution.states, &solution.actions, &options);
         assert!(report.feasible, "{robot}/{instance}: {}", report.summary());
         assert!(report.min_collision_distance > 0.0 && report.max_state_violation == 0.0);
         assert!(report.goal_distance <= delta && report.start_error <= delta);
@@ -238,14 +225,7 @@ fn an_enclosed_goal_returns_no_solution_within_the_limits() {
             ..Default::default()
         },
     ] {
-        let outcome = search(
-            &problem,
-            &problem.world(),
-            &library,
-            &index,
-            &params,
-            &mut rng_for(0, 0),
-        );
+        let outcome = search(&problem, &library, &index, &params, &mut rng_for(0, 0));
         assert!(outcome.solution.is_none());
     }
     // With no limit hit, the reachable space is exhausted and the search ends by itself.
@@ -257,14 +237,7 @@ fn an_enclosed_goal_returns_no_solution_within_the_limits() {
         max_expansions: usize::MAX,
         ..Default::default()
     };
-    let outcome = search(
-        &problem,
-        &problem.world(),
-        &small,
-        &index,
-        &params,
-        &mut rng_for(0, 0),
-    );
+    let outcome = search(&problem, &small, &index, &params, &mut rng_for(0, 0));
     assert!(outcome.solution.is_none() && outcome.stats.expansions > 10);
 }
 
@@ -403,7 +376,7 @@ fn roadmap_heuristic_never_exceeds_the_time_left_along_reference_solutions() {
             problem.robot.as_ref(),
         )
         .unwrap();
-        let env = &problem.environment;
+        let env = &problem.environment();
         let heuristic = RoadmapHeuristic::new(&problem, (env.max[0] - env.min[0]) / 200.0);
         let dt = problem.robot.dt();
         let k_last = solution.states.len() - 1;
@@ -434,7 +407,6 @@ fn a_weighted_heuristic_finds_a_solution_with_fewer_expansions() {
     let problem = Problem::load(&problem_path("unicycle1_v0", "bugtrap_0")).unwrap();
     let library = load_library(&library_path("unicycle1_v0"), problem.robot.as_ref()).unwrap();
     let index = primitive_index(&problem, &library);
-    let world = problem.world();
     let run = |w: f64| {
         let params = SearchParams {
             delta: 0.5,
@@ -442,14 +414,7 @@ fn a_weighted_heuristic_finds_a_solution_with_fewer_expansions() {
             time_limit_s: common::SAFETY_NET_S,
             ..Default::default()
         };
-        search(
-            &problem,
-            &world,
-            &library,
-            &index,
-            &params,
-            &mut rng_for(0, 0),
-        )
+        search(&problem, &library, &index, &params, &mut rng_for(0, 0))
     };
     let (exact, weighted) = (run(1.0), run(2.0));
     let (a, b) = (exact.solution.unwrap(), weighted.solution.unwrap());

@@ -24,13 +24,7 @@ fn trajopt_params(method: TrajoptMethod) -> TrajoptParams {
 }
 
 fn feasible(problem: &Problem, states: &[Vec<f64>], actions: &[Vec<f64>]) -> bool {
-    let report = check_trajectory(
-        problem,
-        &problem.world(),
-        states,
-        actions,
-        &CheckOptions::default(),
-    );
+    let report = check_trajectory(problem, states, actions, &CheckOptions::default());
     if !report.feasible {
         eprintln!("{}", report.summary());
     }
@@ -52,11 +46,9 @@ fn feasible_and_perturbed(method: TrajoptMethod) {
         problem.robot.as_ref(),
     )
     .unwrap();
-    let world = problem.world();
     let fixed = trajopt_params(method);
     let kept = optimize(
         &problem,
-        &world,
         &reference.states,
         &reference.actions,
         false,
@@ -74,7 +66,7 @@ fn feasible_and_perturbed(method: TrajoptMethod) {
         s[1] += 0.05;
     }
     assert!(!feasible(&problem, &states, &reference.actions));
-    let repaired = optimize(&problem, &world, &states, &reference.actions, false, &fixed);
+    let repaired = optimize(&problem, &states, &reference.actions, false, &fixed);
     assert!(
         repaired.max_violation < fixed.tolerance && repaired.goal_error < 1e-3,
         "violation {}",
@@ -84,7 +76,6 @@ fn feasible_and_perturbed(method: TrajoptMethod) {
     // With free time, a feasible trajectory stays feasible and gets no dearer.
     let free = optimize(
         &problem,
-        &world,
         &reference.states,
         &reference.actions,
         true,
@@ -119,22 +110,9 @@ fn joined_by_a_jump(method: TrajoptMethod) {
         states.push(vec![1.5 + 0.05 * k as f64, 1.2, 0.0]);
     }
     let actions = vec![vec![0.5, 0.0]; 20];
-    let report = check_trajectory(
-        &problem,
-        &problem.world(),
-        &states,
-        &actions,
-        &CheckOptions::default(),
-    );
+    let report = check_trajectory(&problem, &states, &actions, &CheckOptions::default());
     assert!(!report.feasible && (report.max_dynamics_residual - 0.2).abs() < 1e-9);
-    let result = optimize(
-        &problem,
-        &problem.world(),
-        &states,
-        &actions,
-        true,
-        &trajopt_params(method),
-    );
+    let result = optimize(&problem, &states, &actions, true, &trajopt_params(method));
     assert!(
         feasible(&problem, &result.states, &result.actions),
         "{}: {result:?}",
@@ -151,27 +129,18 @@ fn joined_by_a_jump(method: TrajoptMethod) {
 fn search_results_on_canonical_problems_are_repaired() {
     for (robot, instance) in CANONICAL {
         let problem = Problem::load(&problem_path(robot, instance)).unwrap();
-        let world = problem.world();
         let library = load_library(&library_path(robot), problem.robot.as_ref()).unwrap();
         let index = primitive_index(&problem, &library);
         let params = SearchParams {
             delta: 0.5,
             ..Default::default()
         };
-        let found = search(
-            &problem,
-            &world,
-            &library,
-            &index,
-            &params,
-            &mut rng_for(0, 0),
-        )
-        .solution
-        .unwrap();
+        let found = search(&problem, &library, &index, &params, &mut rng_for(0, 0))
+            .solution
+            .unwrap();
         for method in TrajoptMethod::ALL {
             let result = optimize(
                 &problem,
-                &world,
                 &found.states,
                 &found.actions,
                 true,
@@ -205,14 +174,7 @@ fn a_guess_through_an_obstacle_is_repaired_or_reported_failed() {
         .collect();
     let actions = vec![vec![0.5, 0.0]; 60];
     for method in TrajoptMethod::ALL {
-        let result = optimize(
-            &problem,
-            &problem.world(),
-            &states,
-            &actions,
-            true,
-            &trajopt_params(method),
-        );
+        let result = optimize(&problem, &states, &actions, true, &trajopt_params(method));
         let ok = feasible(&problem, &result.states, &result.actions);
         assert!(ok || !result.converged, "{}", method.name());
     }
@@ -222,7 +184,6 @@ fn a_guess_through_an_obstacle_is_repaired_or_reported_failed() {
 #[test]
 fn bad_guesses_give_a_failed_result_not_a_panic() {
     let problem = Problem::load(&problem_path("unicycle1_v0", "kink_0")).unwrap();
-    let world = problem.world();
     let good_states = vec![vec![1.0, 1.0, 0.0]; 3];
     let good_actions = vec![vec![0.1, 0.0]; 2];
     let mut nan = good_states.clone();
@@ -244,14 +205,7 @@ fn bad_guesses_give_a_failed_result_not_a_panic() {
     ];
     for method in TrajoptMethod::ALL {
         for (name, states, actions) in &cases {
-            let result = optimize(
-                &problem,
-                &world,
-                states,
-                actions,
-                true,
-                &trajopt_params(method),
-            );
+            let result = optimize(&problem, states, actions, true, &trajopt_params(method));
             assert!(!result.converged, "{name}");
             assert!(result.actions.is_empty() && result.states == vec![problem.start.clone()]);
         }

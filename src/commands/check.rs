@@ -39,13 +39,7 @@ pub fn check(args: &CheckArgs) -> anyhow::Result<bool> {
         max_jump,
         ..CheckOptions::default()
     };
-    let report = check_trajectory(
-        &problem,
-        &problem.world(),
-        &solution.states,
-        &solution.actions,
-        &options,
-    );
+    let report = check_trajectory(&problem, &solution.states, &solution.actions, &options);
     if args.json {
         println!(
             "{}",

@@ -173,7 +173,6 @@ fn search_only(
 ) -> anyhow::Result<bool> {
     let robot = problem.robot.as_ref();
     let library = library.prefix(params.primitives);
-    let world = problem.world();
     let index = crate::search::primitive_index(problem, &library);
     let search_params = crate::search::SearchParams {
         delta: params.delta,
@@ -183,8 +182,7 @@ fn search_only(
         ..Default::default()
     };
     let mut rng = crate::seed::rng_for(args.seed, 0);
-    let outcome =
-        crate::search::search(problem, &world, &library, &index, &search_params, &mut rng);
+    let outcome = crate::search::search(problem, &library, &index, &search_params, &mut rng);
     let s = &outcome.stats;
     eprintln!(
         "{} primitives, delta {}: {} expansions ({:.0}/s), {} nodes, {} collision checks, {} NN queries, {:.3} s",

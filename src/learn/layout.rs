@@ -135,7 +135,7 @@ pub struct ProblemFeatures {
 impl ProblemFeatures {
     /// The features of `problem`, computed as the dataset computes them.
     pub fn of(problem: &Problem) -> ProblemFeatures {
-        let env = &problem.environment;
+        let env = &problem.environment();
         let (width, height) = (env.max[0] - env.min[0], env.max[1] - env.min[1]);
         let density = union_area(&env.obstacles, env.min, env.max) / (width * height);
         let robot = problem.robot.as_ref();

@@ -119,7 +119,6 @@ pub fn plan_observed(
 ) -> PlanOutcome {
     let clock = Instant::now();
     let robot = problem.robot.as_ref();
-    let world = problem.world();
     let mut outcome = PlanOutcome {
         solutions: Vec::new(),
         iterations: Vec::new(),
@@ -152,7 +151,7 @@ pub fn plan_observed(
             heuristic_weight: params.heuristic_weight,
             ..Default::default()
         };
-        let found = search(problem, &world, &library, &index, &search_params, &mut rng);
+        let found = search(problem, &library, &index, &search_params, &mut rng);
         let mut report = IterationReport {
             iteration,
             primitives: library.len(),
@@ -174,11 +173,10 @@ pub fn plan_observed(
                 time_limit_s: params.trajopt.time_limit_s.min(left),
                 ..Default::default()
             };
-            let result = optimize(problem, &world, &path.states, &path.actions, true, &trajopt);
+            let result = optimize(problem, &path.states, &path.actions, true, &trajopt);
             report.optimizer_s = result.qp.total_s;
             let check = check_trajectory(
                 problem,
-                &world,
                 &result.states,
                 &result.actions,
                 &CheckOptions::default(),

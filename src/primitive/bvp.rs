@@ -9,7 +9,7 @@ use rand::RngExt;
 use super::generate::{candidate_bar, collect_candidates};
 use super::{PrimitiveLibrary, cut_into_pieces, order_by_dispersion, random_canonical_state};
 use crate::check::{CheckOptions, check_trajectory};
-use crate::problem::{CollisionWorld, Environment, Problem};
+use crate::problem::{Environment, Problem};
 use crate::robot::{Robot, wrap_angle};
 use crate::trajopt::{TrajoptParams, optimize};
 
@@ -75,12 +75,11 @@ pub fn bvp_library(
     let wanted = config.count * config.oversample.max(1);
     let bar = candidate_bar(progress, wanted, "boundary value problems");
     let max_streams = wanted.saturating_mul(20).max(256);
-    let world = CollisionWorld::new(&[]);
     let attempts = std::sync::atomic::AtomicUsize::new(0);
     let (candidates, failed) = collect_candidates(config.seed, wanted, max_streams, &bar, |rng| {
         attempts.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
         let problem = random_bvp(robot.clone(), config, rng);
-        let Some((states, actions)) = solve_bvp(&problem, &world, config) else {
+        let Some((states, actions)) = solve_bvp(&problem, config) else {
             return Vec::new();
         };
         let (lo, hi) = config.piece_steps;
@@ -120,26 +119,17 @@ fn random_bvp(robot: Arc<dyn Robot>, config: &BvpConfig, rng: &mut impl rand::Rn
     goal[0] = rng.random_range(-config.reach..=config.reach);
     goal[1] = rng.random_range(-config.reach..=config.reach);
     let half = 3.0 * config.reach.max(0.5);
-    Problem {
-        name: None,
-        environment: Environment {
-            min: [-half, -half],
-            max: [half, half],
-            obstacles: Vec::new(),
-        },
-        robot,
-        start,
-        goal,
-    }
+    let environment = Environment {
+        min: [-half, -half],
+        max: [half, half],
+        obstacles: Vec::new(),
+    };
+    Problem::new(None, environment, robot, start, goal)
 }
 
 /// Solves one boundary value problem from a straight-line guess (angles along the shorter
 /// arc, zero controls); the flattened states and actions if the result passes `check`.
-fn solve_bvp(
-    problem: &Problem,
-    world: &CollisionWorld,
-    config: &BvpConfig,
-) -> Option<(Vec<f64>, Vec<f64>)> {
+fn solve_bvp(problem: &Problem, config: &BvpConfig) -> Option<(Vec<f64>, Vec<f64>)> {
     let robot = problem.robot.as_ref();
     let (start, goal) = (&problem.start, &problem.goal);
     let seconds = robot.lower_bound_time(start, goal);
@@ -164,10 +154,9 @@ fn solve_bvp(
         time_limit_s: config.time_limit_s,
         ..Default::default()
     };
-    let result = optimize(problem, world, &guess, &actions, true, &params);
+    let result = optimize(problem, &guess, &actions, true, &params);
     let report = check_trajectory(
         problem,
-        world,
         &result.states,
         &result.actions,
         &CheckOptions::default(),

@@ -42,13 +42,17 @@ pub struct Environment {
     pub obstacles: Vec<Obstacle>,
 }
 
-/// A single-robot motion planning problem.
+/// A single-robot motion planning problem, and the space it is planned in (OMPL's
+/// `SpaceInformation`): the robot, the map and the map's collision world, built once when the
+/// problem is made and shared by search, optimizer and `check`.
 #[derive(Debug, Clone)]
 pub struct Problem {
     /// Optional name from the file.
     pub name: Option<String>,
-    /// The map.
-    pub environment: Environment,
+    /// The map (fixed once the problem is made: the collision world is built from it).
+    environment: Environment,
+    /// The collision world of the map's obstacles.
+    world: Arc<CollisionWorld>,
     /// The robot model named by `robots[0].type`.
     pub robot: Arc<dyn Robot>,
     /// Start state.
@@ -123,6 +127,26 @@ fn pair(file: &str, field: &str, values: &[f64]) -> Result<[f64; 2], InputError>
 }
 
 impl Problem {
+    /// The problem of `robot` from `start` to `goal` on the map `environment`, with its
+    /// collision world built (not validated: `from_yaml` checks a file's problem).
+    pub fn new(
+        name: Option<String>,
+        environment: Environment,
+        robot: Arc<dyn Robot>,
+        start: Vec<f64>,
+        goal: Vec<f64>,
+    ) -> Problem {
+        let world = Arc::new(CollisionWorld::new(&environment.obstacles));
+        Problem {
+            name,
+            environment,
+            world,
+            robot,
+            start,
+            goal,
+        }
+    }
+
     /// Reads and validates a problem file.
     pub fn load(path: &Path) -> Result<Problem, InputError> {
         Problem::from_yaml(&read_text(path)?, &path.display().to_string())
@@ -181,35 +205,28 @@ impl Problem {
         };
         let model = robot_by_name(&robot.kind)
             .map_err(|e| InputError::field(file, "robots[0].type", e.to_string()))?;
-        let problem = Problem {
-            name: raw.name.clone(),
-            environment: Environment {
+        let problem = Problem::new(
+            raw.name.clone(),
+            Environment {
                 min,
                 max,
                 obstacles,
             },
-            robot: Arc::from(model),
-            start: robot.start.clone(),
-            goal: robot.goal.clone(),
-        };
-        let world = problem.world();
+            Arc::from(model),
+            robot.start.clone(),
+            robot.goal.clone(),
+        );
         for (field, state) in [
             ("robots[0].start", &problem.start),
             ("robots[0].goal", &problem.goal),
         ] {
-            problem.validate_state(file, field, state, &world)?;
+            problem.validate_state(file, field, state)?;
         }
         Ok(problem)
     }
 
     /// Checks that a start or goal state has the right length, is finite, in bounds and free.
-    fn validate_state(
-        &self,
-        file: &str,
-        field: &str,
-        state: &[f64],
-        world: &CollisionWorld,
-    ) -> Result<(), InputError> {
+    fn validate_state(&self, file: &str, field: &str, state: &[f64]) -> Result<(), InputError> {
         let robot = self.robot.as_ref();
         finite_vector(file, field, state, robot.nx()).map_err(|e| match e {
             InputError::Field {
@@ -235,7 +252,7 @@ impl Problem {
                 format!("state {state:?} is outside the bounds by {outside:.3}"),
             ));
         }
-        let sd = world.signed_distance(robot, state);
+        let sd = self.world.signed_distance(robot, state);
         if sd.distance < 0.0 {
             return Err(InputError::field(
                 file,
@@ -250,9 +267,14 @@ impl Problem {
         Ok(())
     }
 
-    /// The collision world of this problem's obstacles.
-    pub fn world(&self) -> CollisionWorld {
-        CollisionWorld::new(&self.environment.obstacles)
+    /// The map.
+    pub fn environment(&self) -> &Environment {
+        &self.environment
+    }
+
+    /// The collision world of the map's obstacles.
+    pub fn world(&self) -> &CollisionWorld {
+        &self.world
     }
 
     /// How far `x` is outside the map (position) or the robot's own state bounds (0 inside).

@@ -1,6 +1,8 @@
 //! Car pulling one trailer: state (x, y, θ0, θ1), control (v, φ).
 
-use super::{BoxPart, MetricTerm, ModelParams, ModelSpec, Robot, posed_box, wrap_angle};
+use super::{
+    AngleDifferenceLimit, BoxPart, MetricTerm, ModelParams, ModelSpec, Robot, posed_box, wrap_angle,
+};
 
 /// dynobench `car_with_trailers` with one trailer:
 /// `ẋ = v cosθ0, ẏ = v sinθ0, θ̇0 = (v/l) tanφ, θ̇1 = (v/d) sin(θ0 − θ1)`,
@@ -14,8 +16,8 @@ pub struct CarWithTrailer {
     wheel_base: f64,
     /// Hitch length d (m).
     hitch: f64,
-    /// Articulation limit on |θ0 − θ1| (rad).
-    diff_max_abs: f64,
+    /// Articulation limit on |θ0 − θ1| (rad): components 2 and 3.
+    articulation: AngleDifferenceLimit,
 }
 
 impl CarWithTrailer {
@@ -36,7 +38,11 @@ impl CarWithTrailer {
             size_trailer: p.required(&p.size_trailer, "size_trailer")?,
             wheel_base: p.required(&p.l, "l")?,
             hitch: hitches[0],
-            diff_max_abs: p.diff_max_abs.unwrap_or(std::f64::consts::FRAC_PI_4),
+            articulation: AngleDifferenceLimit {
+                a: 2,
+                b: 3,
+                limit: p.diff_max_abs.unwrap_or(std::f64::consts::FRAC_PI_4),
+            },
             spec: ModelSpec {
                 name: name.to_string(),
                 dt: p.dt,
@@ -98,12 +104,13 @@ impl Robot for CarWithTrailer {
         fu[2 * 2 + 1] = u[0] / self.wheel_base * (1.0 + tan * tan);
         fu[3 * 2] = (x[2] - x[3]).sin() / self.hitch;
     }
-    fn articulation_limit(&self) -> Option<f64> {
-        Some(self.diff_max_abs)
+    fn angle_difference_limit(&self) -> Option<AngleDifferenceLimit> {
+        Some(self.articulation)
     }
     fn state_violation(&self, x: &[f64]) -> f64 {
         let (lb, ub) = self.state_bounds();
-        let articulation = wrap_angle(x[2] - x[3]).abs() - self.diff_max_abs;
+        let c = self.articulation;
+        let articulation = wrap_angle(x[c.a] - x[c.b]).abs() - c.limit;
         super::bound_violation(x, lb, ub).max(articulation)
     }
     fn num_parts(&self) -> usize {

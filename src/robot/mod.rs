@@ -141,6 +141,18 @@ impl MetricTerm {
     }
 }
 
+/// |wrap(x[a] − x[b])| ≤ `limit` (rad): a limit on how far two angle components of the state
+/// may differ, such as a car's articulation θ0 − θ1.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct AngleDifferenceLimit {
+    /// The first angle's component.
+    pub a: usize,
+    /// The second angle's component.
+    pub b: usize,
+    /// The largest difference (rad).
+    pub limit: f64,
+}
+
 /// A kinodynamic robot model: dimensions, Euler dynamics, bounds, metric and collision footprint.
 ///
 /// Search, optimization and checking see only this trait, never a concrete model. States and
@@ -234,8 +246,9 @@ pub trait Robot: Send + Sync + std::fmt::Debug {
         bound_violation(x, lb, ub)
     }
 
-    /// The limit (rad) on |θ0 − θ1| of a robot with a trailer (components 2 and 3), if any.
-    fn articulation_limit(&self) -> Option<f64> {
+    /// A limit on the difference of two of the state's angles (the car's articulation between
+    /// its heading and its trailer's), a state constraint beside the bounds; None for most.
+    fn angle_difference_limit(&self) -> Option<AngleDifferenceLimit> {
         None
     }
 

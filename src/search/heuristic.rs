@@ -46,7 +46,7 @@ impl PartialOrd for Entry {
 impl RoadmapHeuristic {
     /// Builds the grid (cells of `cell` m) over the map and runs Dijkstra from the goal.
     pub fn new(problem: &Problem, cell: f64) -> RoadmapHeuristic {
-        let env = &problem.environment;
+        let env = &problem.environment();
         let grid = MapGrid::covering(env.min, env.max, cell);
         // A cell is blocked when one obstacle covers it entirely.
         let mut blocked = vec![false; grid.cell_count()];

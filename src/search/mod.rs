@@ -19,8 +19,8 @@ use rand::seq::SliceRandom;
 use serde::Serialize;
 
 use crate::primitive::PrimitiveLibrary;
+use crate::problem::Problem;
 use crate::problem::grid::floor_cell;
-use crate::problem::{CollisionWorld, Problem};
 use crate::robot::MAX_NX;
 
 /// Parameters of one db-A* search.
@@ -230,12 +230,12 @@ pub fn primitive_index(problem: &Problem, library: &PrimitiveLibrary) -> StateIn
 /// with `rng`.
 pub fn search(
     problem: &Problem,
-    world: &CollisionWorld,
     library: &PrimitiveLibrary,
     index: &StateIndex,
     params: &SearchParams,
     rng: &mut impl rand::Rng,
 ) -> SearchOutcome {
+    let world = problem.world();
     let clock = Instant::now();
     let robot = problem.robot.as_ref();
     let (nx, dt) = (robot.nx(), robot.dt());
@@ -251,7 +251,7 @@ pub fn search(
         })
         .unwrap_or(1.0);
     let mut grid = DuplicateGrid::new((merge_radius / position_weight).max(1e-3));
-    let env = &problem.environment;
+    let env = &problem.environment();
     let roadmap = RoadmapHeuristic::new(
         problem,
         (env.max[0] - env.min[0]).max(env.max[1] - env.min[1]) / 200.0,

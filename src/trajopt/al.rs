@@ -106,7 +106,7 @@ impl<'a> Setup<'a> {
         let (mut x_lb, mut x_ub) = ([f64::NEG_INFINITY; MAX_NX], [f64::INFINITY; MAX_NX]);
         for i in 0..nx {
             (x_lb[i], x_ub[i]) = if i < 2 {
-                (problem.environment.min[i], problem.environment.max[i])
+                (problem.environment().min[i], problem.environment().max[i])
             } else {
                 (lb[i], ub[i])
             };
@@ -207,11 +207,16 @@ impl Setup<'_> {
                     sink.inequality(row + 2 * i + 1, self.x_lb[i] - xi, &[(col(i), -1.0)], 0.0);
                 }
             }
-            if let Some(limit) = robot.articulation_limit() {
-                let d = x[2] - x[3];
+            if let Some(c) = robot.angle_difference_limit() {
+                let d = x[c.a] - x[c.b];
                 let r = row + 2 * MAX_NX;
-                sink.inequality(r, d - limit, &[(col(2), 1.0), (col(3), -1.0)], 0.0);
-                sink.inequality(r + 1, -d - limit, &[(col(2), -1.0), (col(3), 1.0)], 0.0);
+                sink.inequality(r, d - c.limit, &[(col(c.a), 1.0), (col(c.b), -1.0)], 0.0);
+                sink.inequality(
+                    r + 1,
+                    -d - c.limit,
+                    &[(col(c.a), -1.0), (col(c.b), 1.0)],
+                    0.0,
+                );
             }
             let parts = (k - 1) * MAX_PARTS..k * MAX_PARTS;
             let sds = match &mut distances {
@@ -575,7 +580,7 @@ mod tests {
                 collision_activation: 10.0,
                 ..Default::default()
             };
-            let setup = Setup::new(&problem, &world, &params, true, steps);
+            let setup = Setup::new(&problem, world, &params, true, steps);
             let rows = setup.inequality_rows();
             let m = Multipliers {
                 dynamics: (0..steps * nx).map(|i| (i as f64 * 0.7).sin()).collect(),

@@ -172,7 +172,7 @@ impl Trajectory {
 }
 
 /// Makes the angle components continuous along the trajectory (and the car's trailer angle
-/// continuous relative to the car's heading, so the articulation limit stays linear).
+/// continuous relative to the car's heading, so the angle-difference limit stays linear).
 fn unwrap(robot: &dyn Robot, states: &[Vec<f64>]) -> Vec<f64> {
     let nx = robot.nx();
     let mut out: Vec<f64> = Vec::with_capacity(states.len() * nx);
@@ -186,9 +186,9 @@ fn unwrap(robot: &dyn Robot, states: &[Vec<f64>]) -> Vec<f64> {
             };
             out.push(v);
         }
-        if robot.articulation_limit().is_some() {
-            let heading = out[k * nx + 2];
-            out[k * nx + 3] = heading + wrap_angle(x[3] - heading);
+        if let Some(c) = robot.angle_difference_limit() {
+            let first = out[k * nx + c.a];
+            out[k * nx + c.b] = first + wrap_angle(x[c.b] - first);
         }
     }
     out
@@ -200,8 +200,8 @@ fn nearest_representative(robot: &dyn Robot, target: &[f64], near: &[f64]) -> Ve
     for &i in robot.angle_indices() {
         out[i] = near[i] + wrap_angle(target[i] - near[i]);
     }
-    if robot.articulation_limit().is_some() {
-        out[3] = out[2] + wrap_angle(target[3] - target[2]);
+    if let Some(c) = robot.angle_difference_limit() {
+        out[c.b] = out[c.a] + wrap_angle(target[c.b] - target[c.a]);
     }
     out
 }
@@ -356,12 +356,12 @@ fn resample(t: &Trajectory) -> Trajectory {
 /// `converged` false), never a panic.
 pub fn optimize(
     problem: &Problem,
-    world: &CollisionWorld,
     states: &[Vec<f64>],
     actions: &[Vec<f64>],
     free_time: bool,
     params: &TrajoptParams,
 ) -> TrajoptResult {
+    let world = problem.world();
     let clock = Instant::now();
     let deadline = clock + std::time::Duration::from_secs_f64(params.time_limit_s.max(0.0));
     let robot = problem.robot.as_ref();

@@ -162,7 +162,7 @@ pub(super) fn build(
 
     // Inequalities (A z ≤ b): trust region ∩ bounds, articulation, slacks ≥ 0, collisions.
     let mut le = Rows::new();
-    let env = &problem.environment;
+    let env = &problem.environment();
     let (x_lb, x_ub) = robot.state_bounds();
     let (u_lb, u_ub) = robot.control_bounds();
     for k in 0..=steps {
@@ -200,11 +200,11 @@ pub(super) fn build(
             -((t.s - params.time_scale_step * radius).max(lo).min(t.s)),
         );
     }
-    if let Some(limit) = robot.articulation_limit() {
+    if let Some(c) = robot.angle_difference_limit() {
         for k in 0..=steps {
-            let d = t.x[xi(k, 2)] - t.x[xi(k, 3)];
-            le.push(&[(xi(k, 2), 1.0), (xi(k, 3), -1.0)], limit.max(d));
-            le.push(&[(xi(k, 2), -1.0), (xi(k, 3), 1.0)], limit.max(-d));
+            let d = t.x[xi(k, c.a)] - t.x[xi(k, c.b)];
+            le.push(&[(xi(k, c.a), 1.0), (xi(k, c.b), -1.0)], c.limit.max(d));
+            le.push(&[(xi(k, c.a), -1.0), (xi(k, c.b), 1.0)], c.limit.max(-d));
         }
     }
     for col in si + 1..n_vars {
@@ -379,7 +379,7 @@ mod tests {
         let world = problem.world();
         let params = TrajoptParams::default();
         for free_time in [false, true] {
-            let qp = build(&problem, &world, &t, free_time, 0.5, &params);
+            let qp = build(&problem, world, &t, free_time, 0.5, &params);
             let r = residuals(&qp, &t);
             let equality = r[..qp.n_eq].iter().fold(0.0_f64, |m, v| m.max(v.abs()));
             // Only collision rows can be violated without slack, by at most the margin.
@@ -400,16 +400,16 @@ mod tests {
         for k in 40..60 {
             t.x[k * 3 + 1] += 0.05;
         }
-        let (before, violation) = merit(&problem, &world, &t, &params);
+        let (before, violation) = merit(&problem, world, &t, &params);
         assert!(violation > 1e-3, "the perturbation must show");
         let mut workspace = QpWorkspace::default();
         let (candidate, predicted) =
-            step(&mut workspace, &problem, &world, &t, false, 0.5, &params).unwrap();
-        let (after, _) = merit(&problem, &world, &candidate, &params);
+            step(&mut workspace, &problem, world, &t, false, 0.5, &params).unwrap();
+        let (after, _) = merit(&problem, world, &candidate, &params);
         assert!(after < before, "merit {before} -> {after}");
         assert!(predicted < before, "the model predicts a decrease");
         // A second solve at the same point reuses the solver and gives the same step.
-        let (again, _) = step(&mut workspace, &problem, &world, &t, false, 0.5, &params).unwrap();
+        let (again, _) = step(&mut workspace, &problem, world, &t, false, 0.5, &params).unwrap();
         assert_eq!(workspace.stats.setups, 1);
         let gap = again
             .x

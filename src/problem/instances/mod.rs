@@ -268,13 +268,13 @@ pub fn generate_instance(
                     separation,
                     params: params.clone(),
                 };
-                let problem = Problem {
-                    name: Some(format!("random_{}_{seed}_{index:04}", robot.name())),
+                let problem = Problem::new(
+                    Some(format!("random_{}_{seed}_{index:04}", robot.name())),
                     environment,
                     robot,
                     start,
                     goal,
-                };
+                );
                 return Ok(Instance {
                     problem,
                     generation,
@@ -429,10 +429,10 @@ mod tests {
         let (p, g) = (&instance.problem, &instance.generation);
         assert_eq!((g.seed, g.index), (2, 3));
         assert_eq!(p.name.as_deref(), Some("random_unicycle1_v0_2_0003"));
-        assert_eq!(p.environment.min, [0.0, 0.0]);
-        assert_eq!(p.environment.max, [g.width, g.height]);
-        assert_eq!(g.obstacle_count, p.environment.obstacles.len());
-        let area = union_area(&p.environment.obstacles, [0.0; 2], [g.width, g.height]);
+        assert_eq!(p.environment().min, [0.0, 0.0]);
+        assert_eq!(p.environment().max, [g.width, g.height]);
+        assert_eq!(g.obstacle_count, p.environment().obstacles.len());
+        let area = union_area(&p.environment().obstacles, [0.0; 2], [g.width, g.height]);
         assert_eq!(g.density, area / (g.width * g.height));
         assert_eq!(g.target_density, (g.target_density * 1e4).round() / 1e4);
         assert_eq!(
