@@ -1,11 +1,20 @@
 //! Progress of long commands: a live bar on a terminal, and a plain line every minute when
 //! stderr is a file, so that the log of a batch job (a Slurm array, a Kubernetes Job) shows how
 //! far it is and when it will end.
+//!
+//! Library code writes its notes and warnings through [`line`], [`note`] and [`warn`] rather
+//! than `eprintln!`: a line printed while a bar is drawn on the terminal would be torn by the
+//! bar's next redraw, so these clear the live bars, print, and draw them again.
 
+use std::fmt::Display;
 use std::io::IsTerminal;
+use std::sync::Mutex;
 use std::time::Duration;
 
-use indicatif::{ProgressBar, ProgressStyle};
+use indicatif::{ProgressBar, ProgressStyle, WeakProgressBar};
+
+/// The bars drawn on the terminal, as handed out by [`bar`]; dropped ones are pruned.
+static LIVE: Mutex<Vec<WeakProgressBar>> = Mutex::new(Vec::new());
 
 /// How often a log line is written when stderr is not a terminal.
 const LOG_EVERY: Duration = Duration::from_secs(60);
@@ -25,10 +34,47 @@ pub fn bar(len: u64, enabled: bool, template: &str) -> ProgressBar {
     bar.set_style(
         ProgressStyle::with_template(template).unwrap_or_else(|_| ProgressStyle::default_bar()),
     );
+    if enabled && terminal {
+        let mut live = LIVE.lock().unwrap_or_else(|poisoned| poisoned.into_inner());
+        live.retain(|weak| weak.upgrade().is_some());
+        live.push(bar.downgrade());
+    }
     if enabled && !terminal {
         spawn_logger(&bar);
     }
     bar
+}
+
+/// Writes `text` as one line on stderr, above the progress bars being drawn (each is cleared
+/// while the line is written and drawn again after it); plain `eprintln!` when none is.
+pub fn line(text: impl Display) {
+    let bars: Vec<ProgressBar> = {
+        let mut live = LIVE.lock().unwrap_or_else(|poisoned| poisoned.into_inner());
+        live.retain(|weak| weak.upgrade().is_some());
+        live.iter()
+            .filter_map(WeakProgressBar::upgrade)
+            .filter(|bar| !bar.is_finished())
+            .collect()
+    };
+    suspended(&bars, || eprintln!("{text}"));
+}
+
+/// [`line`] with `note: ` before `text`: something the user may want to know, nothing wrong.
+pub fn note(text: impl Display) {
+    line(format_args!("note: {text}"));
+}
+
+/// [`line`] with `warning: ` before `text`: the job goes on, but not as the user would expect.
+pub fn warn(text: impl Display) {
+    line(format_args!("warning: {text}"));
+}
+
+/// Runs `f` with every bar of `bars` cleared from the terminal.
+fn suspended(bars: &[ProgressBar], f: impl FnOnce()) {
+    match bars.split_first() {
+        Some((first, rest)) => first.suspend(|| suspended(rest, f)),
+        None => f(),
+    }
 }
 
 /// Writes a line about `bar` to stderr every `LOG_EVERY` while it lives and is not finished.
@@ -48,13 +94,13 @@ fn spawn_logger(bar: &ProgressBar) {
                 }
                 if waited >= LOG_EVERY {
                     waited = Duration::ZERO;
-                    eprintln!("{}", log_line(&bar));
+                    line(log_line(&bar));
                 }
             }
         });
     // Without the thread the job still runs, only without log lines.
     if let Err(error) = spawned {
-        eprintln!("note: no progress log lines ({error})");
+        note(format_args!("no progress log lines ({error})"));
     }
 }
 

@@ -89,7 +89,7 @@ pub fn run(out: &Path, seed: u64, progress: bool) -> anyhow::Result<Quickstart> 
     let configs = QuickstartConfigs::new(out, seed)?;
     let heading = |text: String| {
         if progress {
-            eprintln!("{text}");
+            crate::progress::line(text);
         }
     };
     let mut stage_s = [0.0; 3];

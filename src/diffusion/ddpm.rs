@@ -551,7 +551,9 @@ pub(super) mod tests {
                     let std = (values.iter().map(|v| (v - mean).powi(2)).sum::<f32>()
                         / per_condition as f32)
                         .sqrt();
-                    eprintln!("{what}: condition {c} coordinate {j}: mean {mean:.3} std {std:.3}");
+                    crate::progress::line(format_args!(
+                        "{what}: condition {c} coordinate {j}: mean {mean:.3} std {std:.3}"
+                    ));
                     assert!(
                         (mean - mean_want[j]).abs() < 0.25,
                         "{what}: c={c} j={j}: mean {mean}"
@@ -560,12 +562,12 @@ pub(super) mod tests {
                 }
             }
         }
-        eprintln!(
+        crate::progress::line(format_args!(
             "trained {epochs} epochs in {trained:.2?} (loss {:.3} -> {:.3}), sampled {} in {sampled:.2?}",
             losses[0],
             losses[epochs as usize - 1],
             out.len()
-        );
+        ));
         Ok(())
     }
 

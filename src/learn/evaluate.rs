@@ -141,10 +141,10 @@ pub(super) fn baseline_trials(
                 path.display()
             ),
             Ok(_) => {}
-            Err(e) => eprintln!(
-                "note: {}: unreadable ({e}); running the baseline again",
+            Err(e) => crate::progress::note(format_args!(
+                "{}: unreadable ({e}); running the baseline again",
                 path.display()
-            ),
+            )),
         }
     }
     let library = baseline_library(

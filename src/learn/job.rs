@@ -172,7 +172,10 @@ fn ensure_dataset(config: &TrainConfig) -> anyhow::Result<DatasetConfig> {
             );
         };
         let dataset = DatasetConfig::load(dataset_config)?;
-        eprintln!("building the dataset {} first", config.dataset.display());
+        progress::line(format_args!(
+            "building the dataset {} first",
+            config.dataset.display()
+        ));
         crate::dataset::run(&dataset, &config.dataset, Shard::ALL, true)?;
     }
     let text = read_text(&manifest)?;
@@ -267,11 +270,11 @@ pub fn train(config: &TrainConfig, run: &Path, progress: bool) -> anyhow::Result
             })
     });
     if let Some(best) = shipped_best {
-        eprintln!(
-            "note: {} keeps the weights of its best epoch ({best}) only, as shipped: training goes on from them after epoch {} with a fresh optimizer state",
+        progress::note(format_args!(
+            "{} keeps the weights of its best epoch ({best}) only, as shipped: training goes on from them after epoch {} with a fresh optimizer state",
             run.display(),
             state.epoch
-        );
+        ));
     }
     let mut trainers: Vec<Trainer> = Vec::with_capacity(data.len());
     for d in &data {
@@ -290,13 +293,13 @@ pub fn train(config: &TrainConfig, run: &Path, progress: bool) -> anyhow::Result
                 .with_context(|| format!("{}", rows_file(&config.dataset, d.length).display()))?
         };
         if !trainer.schedule().reaches_noise() {
-            eprintln!(
-                "warning: length {}: the {:?} schedule with T = {} ends at ᾱ_T = {:.3}, not at noise; sampling starts off-distribution",
+            progress::warn(format_args!(
+                "length {}: the {:?} schedule with T = {} ends at ᾱ_T = {:.3}, not at noise; sampling starts off-distribution",
                 d.length,
                 config.model.schedule,
                 config.model.steps,
                 trainer.schedule().final_alpha_bar()
-            );
+            ));
         }
         trainers.push(trainer);
     }

@@ -154,7 +154,9 @@ impl ModelSet {
                 Err(e) => {
                     // Not expected (the sizes were checked at load): say so rather than
                     // planning on silently fewer primitives.
-                    eprintln!("warning: the length-{length} model could not sample: {e}");
+                    crate::progress::warn(format_args!(
+                        "the length-{length} model could not sample: {e}"
+                    ));
                     break;
                 }
             }

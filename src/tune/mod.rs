@@ -141,9 +141,9 @@ pub fn run(config: &TuneConfig, out: &Path, progress: bool) -> anyhow::Result<Tu
                     summary.best.map(|(score, _)| score)
                 }
                 Err(e) if e.downcast_ref::<Diverged>().is_some() => {
-                    bar.suspend(|| {
-                        eprintln!("trial {trial}, rung {rung}: {e:#}; it counts as failed")
-                    });
+                    progress::line(format_args!(
+                        "trial {trial}, rung {rung}: {e:#}; it counts as failed"
+                    ));
                     None
                 }
                 Err(e) => {
