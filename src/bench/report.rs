@@ -413,23 +413,12 @@ fn utc_now() -> String {
     utc_time(secs as i64)
 }
 
-/// `secs` since 1970-01-01 UTC as `YYYY-MM-DD HH:MM UTC`.
+/// `secs` since 1970-01-01 UTC as `YYYY-MM-DD HH:MM UTC` (the seconds past the epoch where
+/// they lie beyond chrono's range of dates, about 262,000 years either side).
 fn utc_time(secs: i64) -> String {
-    let (days, rest) = (secs.div_euclid(86_400), secs.rem_euclid(86_400));
-    // Civil date from days since 1970-01-01 (H. Hinnant's algorithm).
-    let z = days + 719_468;
-    let era = z.div_euclid(146_097);
-    let doe = z - era * 146_097;
-    let yoe = (doe - doe / 1460 + doe / 36_524 - doe / 146_096) / 365;
-    let doy = doe - (365 * yoe + yoe / 4 - yoe / 100);
-    let mp = (5 * doy + 2) / 153;
-    let day = doy - (153 * mp + 2) / 5 + 1;
-    let month = if mp < 10 { mp + 3 } else { mp - 9 };
-    let year = yoe + era * 400 + i64::from(month <= 2);
-    format!(
-        "{year:04}-{month:02}-{day:02} {:02}:{:02} UTC",
-        rest / 3600,
-        (rest % 3600) / 60
+    chrono::DateTime::from_timestamp_secs(secs).map_or_else(
+        || format!("{secs} s after 1970-01-01 00:00 UTC"),
+        |time| time.format("%Y-%m-%d %H:%M UTC").to_string(),
     )
 }
 
