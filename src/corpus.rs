@@ -7,7 +7,8 @@ use std::path::Path;
 
 use serde::{Deserialize, Serialize};
 
-use crate::error::{InputError, write_atomic};
+use crate::error::InputError;
+use crate::files::write_atomic;
 use crate::planner::{LibrarySource, PlannerParams, SearchResult, default_params, plan_observed};
 use crate::primitive::PrimitiveLibrary;
 use crate::problem::{InstanceParams, Problem, generate_instance};

@@ -46,16 +46,24 @@ impl InputError {
     /// The same error with `prefix` before its field name (for a section nested in a file,
     /// e.g. `planner.`); other errors unchanged.
     pub fn in_section(self, prefix: &str) -> Self {
+        self.map_field(|field, message| (format!("{prefix}{field}"), message))
+    }
+
+    /// A field error with its field and message rewritten by `f`; other errors unchanged.
+    pub fn map_field(self, f: impl FnOnce(String, String) -> (String, String)) -> Self {
         match self {
             InputError::Field {
                 file,
                 field,
                 message,
-            } => InputError::Field {
-                file,
-                field: format!("{prefix}{field}"),
-                message,
-            },
+            } => {
+                let (field, message) = f(field, message);
+                InputError::Field {
+                    file,
+                    field,
+                    message,
+                }
+            }
             other => other,
         }
     }
@@ -95,57 +103,4 @@ pub fn check_name(file: &str, name: &str) -> Result<(), InputError> {
         ));
     }
     Ok(())
-}
-
-/// Reads a whole text file, naming the path on failure.
-pub fn read_text(path: &Path) -> Result<String, InputError> {
-    std::fs::read_to_string(path).map_err(|e| InputError::io(path, e))
-}
-
-/// Writes `bytes` to `path` atomically (a uniquely named temp file in the same folder, synced to
-/// disk, then renamed over `path`), so a reader never sees a half-written file, an interrupted
-/// write leaves the old file intact, and processes sharing a folder (shards on several hosts)
-/// never write into each other's temp files.
-pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), InputError> {
-    use std::io::Write as _;
-    use std::sync::atomic::{AtomicU64, Ordering};
-    static COUNTER: AtomicU64 = AtomicU64::new(0);
-    let dir = match path.parent() {
-        Some(parent) if !parent.as_os_str().is_empty() => parent.to_path_buf(),
-        _ => PathBuf::from("."),
-    };
-    std::fs::create_dir_all(&dir).map_err(|e| InputError::io(&dir, e))?;
-    let name = path
-        .file_name()
-        .map(|n| n.to_string_lossy().into_owned())
-        .unwrap_or_else(|| "output".to_string());
-    let nanos = std::time::SystemTime::now()
-        .duration_since(std::time::UNIX_EPOCH)
-        .map_or(0, |d| d.subsec_nanos());
-    let (tmp, mut file) = loop {
-        let tmp = dir.join(format!(
-            ".{name}.tmp{}-{nanos:09}-{}",
-            std::process::id(),
-            COUNTER.fetch_add(1, Ordering::Relaxed)
-        ));
-        match std::fs::OpenOptions::new()
-            .write(true)
-            .create_new(true)
-            .open(&tmp)
-        {
-            Ok(file) => break (tmp, file),
-            Err(e) if e.kind() == std::io::ErrorKind::AlreadyExists => continue,
-            Err(e) => return Err(InputError::io(&tmp, e)),
-        }
-    };
-    let written = file.write_all(bytes).and_then(|()| file.sync_all());
-    drop(file);
-    if let Err(e) = written {
-        let _ = std::fs::remove_file(&tmp);
-        return Err(InputError::io(&tmp, e));
-    }
-    std::fs::rename(&tmp, path).map_err(|e| {
-        let _ = std::fs::remove_file(&tmp);
-        InputError::io(path, e)
-    })
 }

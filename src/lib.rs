@@ -10,7 +10,7 @@
 //! DDPMs), `learn` (what ties them to planning: the training job, its evaluation, the diffusion
 //! `PrimitiveSource`), `trial` (one planner run of an arm, judged by `check`), `bench` (baseline vs model), `tune` (successive halving),
 //! `quickstart` (the pipeline at small scale), `render` (pictures); `seed`,
-//! `stats`, `progress`, `parquet_io` and `error` are shared plumbing, and `commands` holds
+//! `stats`, `progress`, `parquet_io`, `files` and `error` are shared plumbing, and `commands` holds
 //! the work of the CLI commands, one file each.
 #![warn(missing_docs)]
 
@@ -21,6 +21,7 @@ pub mod corpus;
 pub mod dataset;
 pub mod diffusion;
 pub mod error;
+pub mod files;
 pub mod learn;
 pub mod parquet_io;
 pub mod parts;

@@ -6,7 +6,8 @@ use std::path::Path;
 
 use polars::prelude::*;
 
-use crate::error::{InputError, write_atomic};
+use crate::error::InputError;
+use crate::files::write_atomic;
 
 /// A column of `name` holding one list of f64 per item.
 pub fn list_column<T>(name: &str, items: &[T], values: impl Fn(&T) -> &[f64]) -> Column {

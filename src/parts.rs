@@ -12,7 +12,8 @@ use rayon::prelude::*;
 use serde::Serialize;
 use serde::de::DeserializeOwned;
 
-use crate::error::{InputError, write_atomic};
+use crate::error::InputError;
+use crate::files::write_atomic;
 
 /// A part's stamp: the fingerprint of the config that made it.
 pub trait Stamped {

@@ -9,7 +9,7 @@ use plotters::prelude::*;
 
 use anyhow::Context;
 
-use crate::error::write_atomic;
+use crate::files::write_atomic;
 use crate::problem::Problem;
 use crate::robot::{BoxPart, MAX_PARTS};
 

@@ -24,7 +24,8 @@ pub use crate::trial::{Arm, Trial};
 pub use config::{BenchConfig, Setting, Sweep};
 pub use report::{Machine, Summary, random_instances, random_table, regrets, summarize};
 
-use crate::error::{InputError, write_atomic};
+use crate::error::InputError;
+use crate::files::write_atomic;
 use crate::learn::ModelSet;
 use crate::parquet_io::TableWriter;
 use crate::planner::{LibrarySource, PlannerParams, PrimitiveSource};

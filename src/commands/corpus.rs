@@ -64,7 +64,7 @@ pub fn corpus(args: &CorpusArgs) -> anyhow::Result<()> {
             .file_stem()
             .map(|s| s.to_string_lossy().into_owned())
             .unwrap_or_default();
-        problems.push((name, crate::error::read_text(file)?));
+        problems.push((name, crate::files::read_text(file)?));
     }
     let dataset = args
         .dataset_config

@@ -5,7 +5,8 @@ use std::sync::Arc;
 
 use serde::{Deserialize, Serialize};
 
-use crate::error::{InputError, check_name, check_robot, parse_toml, read_text};
+use crate::error::{InputError, check_name, check_robot, parse_toml};
+use crate::files::read_text;
 use crate::planner::{PlannerOverrides, PlannerParams};
 use crate::problem::InstanceParams;
 use crate::robot::{Robot, robot_by_name};

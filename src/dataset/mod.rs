@@ -24,7 +24,8 @@ pub use features::{decode_features, feature_len, feature_names, state_features};
 pub use table::{DatasetRow, InstanceStats, read_rows, write_rows, write_stats};
 pub use windows::window_starts;
 
-use crate::error::{InputError, write_atomic};
+use crate::error::InputError;
+use crate::files::write_atomic;
 use crate::planner::{LibrarySource, plan};
 use crate::primitive::{PrimitiveLibrary, baseline_set};
 use crate::problem::{AnytimeSolution, generate_instance};

@@ -8,7 +8,8 @@ use serde::{Deserialize, Serialize};
 
 use super::layout::{Condition, PAPER_CONDITIONS, condition_len, sample_len};
 use crate::diffusion::{DenoiserConfig, ScheduleKind};
-use crate::error::{InputError, check_name, check_robot, parse_toml, read_text};
+use crate::error::{InputError, check_name, check_robot, parse_toml};
+use crate::files::read_text;
 use crate::robot::Robot;
 
 /// The network's shape (the dimensions come from the robot and the length).

@@ -10,7 +10,7 @@ use serde::{Deserialize, Serialize};
 
 use super::TrainConfig;
 use crate::dataset::DatasetConfig;
-use crate::error::write_atomic;
+use crate::files::write_atomic;
 use crate::planner::{LibrarySource, PlannerParams, PrimitiveSource, default_params};
 use crate::primitive::baseline_library;
 use crate::problem::{Problem, generate_instance};

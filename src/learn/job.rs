@@ -21,7 +21,7 @@ use super::run::{State, check_meta, checkpoint_dir, prune_checkpoints};
 use super::source::ModelSet;
 use crate::dataset::{DatasetConfig, Shard, read_rows, rows_file};
 use crate::diffusion::Trainer;
-use crate::error::{read_text, write_atomic};
+use crate::files::{read_text, write_atomic};
 use crate::progress;
 use crate::robot::{Robot, robot_by_name};
 use crate::seed::{derive_seed, rng_for};

@@ -6,7 +6,7 @@ use std::path::Path;
 use serde::{Deserialize, Serialize};
 
 use super::run::State;
-use crate::error::write_atomic;
+use crate::files::write_atomic;
 use crate::parquet_io::TableWriter;
 
 /// One line of the metrics table.

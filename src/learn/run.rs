@@ -8,7 +8,7 @@ use anyhow::Context;
 use serde::{Deserialize, Serialize};
 
 use super::metrics::Metric;
-use crate::error::read_text;
+use crate::files::read_text;
 
 /// The checkpoint folder of `length` after `epoch` epochs.
 pub fn checkpoint_dir(run: &Path, length: usize, epoch: usize) -> PathBuf {

@@ -7,7 +7,8 @@ use std::path::Path;
 
 use serde::{Deserialize, Serialize};
 
-use crate::error::{InputError, parse_toml, read_text};
+use crate::error::{InputError, parse_toml};
+use crate::files::read_text;
 use crate::search::SearchParams;
 use crate::trajopt::TrajoptMethod;
 
@@ -151,53 +152,41 @@ impl PlannerParams {
 pub struct PlannerOverrides {
     /// Primitives in the first iteration, n₀.
     #[arg(long = "num-primitives", value_name = "N")]
-    #[serde(skip_serializing_if = "Option::is_none")]
     pub primitives: Option<usize>,
     /// Growth of the primitive count per iteration: n_i = n₀·rate^i.
     #[arg(long, value_name = "R")]
-    #[serde(skip_serializing_if = "Option::is_none")]
     pub primitives_rate: Option<f64>,
     /// Discontinuity bound of the first iteration, δ₀.
     #[arg(long, value_name = "D")]
-    #[serde(skip_serializing_if = "Option::is_none")]
     pub delta: Option<f64>,
     /// δ shrinks by this factor after each search that finds a path.
     #[arg(long, value_name = "F")]
-    #[serde(skip_serializing_if = "Option::is_none")]
     pub delta_factor: Option<f64>,
     /// δ never drops below this.
     #[arg(long, value_name = "D")]
-    #[serde(skip_serializing_if = "Option::is_none")]
     pub delta_min: Option<f64>,
     /// Wall-time limit of the whole loop in seconds.
     #[arg(long = "time-limit", value_name = "S")]
-    #[serde(skip_serializing_if = "Option::is_none")]
     pub time_limit_s: Option<f64>,
     /// Most iterations of the loop (none: until the time limit). A budget that does not depend
     /// on the machine's speed: the same seed then gives the same solutions on any machine, as
     /// long as the time limit is not reached first.
     #[arg(long, value_name = "N")]
-    #[serde(skip_serializing_if = "Option::is_none")]
     pub max_iterations: Option<usize>,
     /// Stop at the first feasible solution.
     #[arg(long, value_name = "BOOL", num_args = 0..=1, default_missing_value = "true")]
-    #[serde(skip_serializing_if = "Option::is_none")]
     pub stop_after_first: Option<bool>,
     /// Most applicable primitives tried per expansion.
     #[arg(long, value_name = "N")]
-    #[serde(skip_serializing_if = "Option::is_none")]
     pub max_candidates: Option<usize>,
     /// Weight w of the search heuristic, f = g + w·h (1 = A*).
     #[arg(long = "weight", value_name = "W")]
-    #[serde(skip_serializing_if = "Option::is_none")]
     pub heuristic_weight: Option<f64>,
     /// Pieces cut from each solution for reuse: lengths in steps [min, max] (configs only).
     #[arg(skip)]
-    #[serde(skip_serializing_if = "Option::is_none")]
     pub extracted_steps: Option<(usize, usize)>,
     /// The search prunes at c_max·(1 + slack).
     #[arg(long, value_name = "X")]
-    #[serde(skip_serializing_if = "Option::is_none")]
     pub c_max_slack: Option<f64>,
     /// The trajectory optimizer's settings (the `[planner.trajopt]` table; configs only).
     #[arg(skip)]
@@ -209,47 +198,33 @@ pub struct PlannerOverrides {
 #[serde(default, deny_unknown_fields)]
 pub struct TrajoptOverrides {
     /// The algorithm.
-    #[serde(skip_serializing_if = "Option::is_none")]
     pub method: Option<TrajoptMethod>,
     /// Wall-time budget of one optimizer call (s).
-    #[serde(skip_serializing_if = "Option::is_none")]
     pub time_limit_s: Option<f64>,
 }
 
 impl PlannerOverrides {
     /// `base` with every given field replaced (not validated: see `resolve`).
     pub fn applied_to(&self, base: &PlannerParams) -> PlannerParams {
-        let mut p = *base;
-        let set = |value: Option<f64>, field: &mut f64| {
+        fn set<T: Copy>(value: Option<T>, field: &mut T) {
             if let Some(v) = value {
                 *field = v;
             }
-        };
-        if let Some(n) = self.primitives {
-            p.primitives = n;
         }
+        let mut p = *base;
+        set(self.primitives, &mut p.primitives);
         set(self.primitives_rate, &mut p.primitives_rate);
         set(self.delta, &mut p.delta);
         set(self.delta_factor, &mut p.delta_factor);
         set(self.delta_min, &mut p.delta_min);
         set(self.time_limit_s, &mut p.time_limit_s);
-        if self.max_iterations.is_some() {
-            p.max_iterations = self.max_iterations;
-        }
-        if let Some(stop) = self.stop_after_first {
-            p.stop_after_first = stop;
-        }
-        if let Some(n) = self.max_candidates {
-            p.max_candidates = n;
-        }
+        set(self.max_iterations.map(Some), &mut p.max_iterations);
+        set(self.stop_after_first, &mut p.stop_after_first);
+        set(self.max_candidates, &mut p.max_candidates);
         set(self.heuristic_weight, &mut p.heuristic_weight);
-        if let Some(steps) = self.extracted_steps {
-            p.extracted_steps = steps;
-        }
+        set(self.extracted_steps, &mut p.extracted_steps);
         set(self.c_max_slack, &mut p.c_max_slack);
-        if let Some(method) = self.trajopt.method {
-            p.trajopt.method = method;
-        }
+        set(self.trajopt.method, &mut p.trajopt.method);
         set(self.trajopt.time_limit_s, &mut p.trajopt.time_limit_s);
         p
     }

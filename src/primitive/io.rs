@@ -8,7 +8,8 @@ use polars::prelude::*;
 use serde::{Deserialize, Serialize};
 
 use super::{Primitive, PrimitiveLibrary};
-use crate::error::{InputError, write_atomic};
+use crate::error::InputError;
+use crate::files::write_atomic;
 use crate::parquet_io::{Table, list_column, read_parquet, write_parquet};
 use crate::robot::Robot;
 

@@ -19,7 +19,8 @@ pub use instances::{
 };
 pub use solution::{AnytimeSolution, Solution};
 
-use crate::error::{InputError, read_text};
+use crate::error::InputError;
+use crate::files::read_text;
 use crate::robot::{Robot, robot_by_name};
 
 /// An axis-aligned box obstacle.
@@ -228,21 +229,11 @@ impl Problem {
     /// Checks that a start or goal state has the right length, is finite, in bounds and free.
     fn validate_state(&self, file: &str, field: &str, state: &[f64]) -> Result<(), InputError> {
         let robot = self.robot.as_ref();
-        finite_vector(file, field, state, robot.nx()).map_err(|e| match e {
-            InputError::Field {
-                file,
-                field,
-                message,
-            } => InputError::Field {
-                file,
-                field,
-                message: format!(
-                    "{message} ({}: {})",
-                    robot.name(),
-                    robot.state_names().join(", ")
-                ),
-            },
-            other => other,
+        finite_vector(file, field, state, robot.nx()).map_err(|e| {
+            e.map_field(|field, message| {
+                let names = robot.state_names().join(", ");
+                (field, format!("{message} ({}: {names})", robot.name()))
+            })
         })?;
         let outside = self.state_violation(state);
         if outside > 0.0 {

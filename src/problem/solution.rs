@@ -6,7 +6,8 @@ use std::path::Path;
 use serde::{Deserialize, Deserializer};
 
 use super::finite_vector;
-use crate::error::{InputError, read_text, write_atomic};
+use crate::error::InputError;
+use crate::files::{read_text, write_atomic};
 use crate::robot::Robot;
 
 /// One entry of a planner's anytime list: a solution reported `time_s` after the loop started.

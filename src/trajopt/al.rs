@@ -93,13 +93,7 @@ struct Setup<'a> {
 
 impl<'a> Setup<'a> {
     /// The constants of a phase over `steps` steps.
-    fn new(
-        problem: &'a Problem,
-        world: &'a CollisionWorld,
-        params: &'a TrajoptParams,
-        free_time: bool,
-        steps: usize,
-    ) -> Self {
+    fn new(problem: &'a Problem, params: &'a TrajoptParams, free_time: bool, steps: usize) -> Self {
         let robot = problem.robot.as_ref();
         let (nx, nu) = (robot.nx(), robot.nu());
         let (lb, ub) = robot.state_bounds();
@@ -112,7 +106,7 @@ impl<'a> Setup<'a> {
             };
         }
         Setup {
-            world,
+            world: problem.world(),
             robot,
             layout: Layout { nx, nu, steps },
             free_time,
@@ -402,12 +396,11 @@ impl Setup<'_> {
 pub(super) fn solve(phase: Phase, t: &mut Trajectory, stats: &mut QpStats) -> (usize, bool) {
     let Phase {
         problem,
-        world,
         free_time,
         params,
         deadline,
     } = phase;
-    let setup = Setup::new(problem, world, params, free_time, t.steps());
+    let setup = Setup::new(problem, params, free_time, t.steps());
     let (layout, nx) = (setup.layout, setup.layout.nx);
     let tolerance = params.phase_tolerance(free_time);
     let mut m = Multipliers {
@@ -555,7 +548,6 @@ mod tests {
                 zeros(nx - 2)
             );
             let problem = Problem::from_yaml(&text, "gradient.yaml").unwrap();
-            let world = problem.world();
             let steps = 12;
             let mut t = Trajectory {
                 nx,
@@ -580,7 +572,7 @@ mod tests {
                 collision_activation: 10.0,
                 ..Default::default()
             };
-            let setup = Setup::new(&problem, world, &params, true, steps);
+            let setup = Setup::new(&problem, &params, true, steps);
             let rows = setup.inequality_rows();
             let m = Multipliers {
                 dynamics: (0..steps * nx).map(|i| (i as f64 * 0.7).sin()).collect(),

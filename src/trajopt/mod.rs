@@ -17,7 +17,7 @@ mod qp;
 
 use std::time::Instant;
 
-use crate::problem::{CollisionWorld, Problem, SignedDistance};
+use crate::problem::{Problem, SignedDistance};
 use crate::robot::{MAX_NX, MAX_PARTS, Robot, wrap_angle};
 
 pub use qp::QpStats;
@@ -208,12 +208,8 @@ fn nearest_representative(robot: &dyn Robot, target: &[f64], near: &[f64]) -> Ve
 
 /// Per step: the dynamics residual x_{k+1} − x_k − s·dt·f(x_k, u_k) (ℓ1 norm) and, per state and
 /// part, how far it is inside the margin; their sums weighted by ρ plus the objective make the merit.
-pub(crate) fn merit(
-    problem: &Problem,
-    world: &CollisionWorld,
-    t: &Trajectory,
-    params: &TrajoptParams,
-) -> (f64, f64) {
+pub(crate) fn merit(problem: &Problem, t: &Trajectory, params: &TrajoptParams) -> (f64, f64) {
+    let world = problem.world();
     let robot = problem.robot.as_ref();
     let (nx, dt) = (robot.nx(), robot.dt());
     let mut f = [0.0; MAX_NX];
@@ -241,12 +237,11 @@ pub(crate) fn merit(
     (objective + params.penalty * violation_sum, violation_max)
 }
 
-/// What every phase of either method works on: the problem and its collision world, whether
+/// What every phase of either method works on: the problem (with its collision world), whether
 /// the time is free, the parameters and the call's deadline.
 #[derive(Clone, Copy)]
 struct Phase<'a> {
     problem: &'a Problem,
-    world: &'a CollisionWorld,
     free_time: bool,
     params: &'a TrajoptParams,
     deadline: Instant,
@@ -256,19 +251,18 @@ struct Phase<'a> {
 fn sqp(phase: Phase, t: &mut Trajectory, workspace: &mut qp::QpWorkspace) -> (usize, bool) {
     let Phase {
         problem,
-        world,
         free_time,
         params,
         deadline,
     } = phase;
     let tolerance = params.phase_tolerance(free_time);
     let mut radius = params.trust_region;
-    let (mut current, _) = merit(problem, world, t, params);
+    let (mut current, _) = merit(problem, t, params);
     let mut iterations = 0;
     while iterations < params.max_iterations && Instant::now() < deadline {
         iterations += 1;
         let Some((candidate, predicted)) =
-            qp::step(workspace, problem, world, t, free_time, radius, params)
+            qp::step(workspace, problem, t, free_time, radius, params)
         else {
             radius *= 0.5;
             if radius < 1e-6 {
@@ -276,7 +270,7 @@ fn sqp(phase: Phase, t: &mut Trajectory, workspace: &mut qp::QpWorkspace) -> (us
             }
             continue;
         };
-        let (value, violation) = merit(problem, world, &candidate, params);
+        let (value, violation) = merit(problem, &candidate, params);
         let step = candidate
             .x
             .iter()
@@ -304,12 +298,12 @@ fn sqp(phase: Phase, t: &mut Trajectory, workspace: &mut qp::QpWorkspace) -> (us
         } else {
             radius = 0.3 * radius.min(step);
             if radius < 1e-7 {
-                let (_, violation) = merit(problem, world, t, params);
+                let (_, violation) = merit(problem, t, params);
                 return (iterations, violation <= tolerance);
             }
         }
     }
-    let (_, violation) = merit(problem, world, t, params);
+    let (_, violation) = merit(problem, t, params);
     (iterations, violation <= tolerance)
 }
 
@@ -361,7 +355,6 @@ pub fn optimize(
     free_time: bool,
     params: &TrajoptParams,
 ) -> TrajoptResult {
-    let world = problem.world();
     let clock = Instant::now();
     let deadline = clock + std::time::Duration::from_secs_f64(params.time_limit_s.max(0.0));
     let robot = problem.robot.as_ref();
@@ -406,7 +399,6 @@ pub fn optimize(
     let mut time_scale = 1.0;
     let phase = |free_time| Phase {
         problem,
-        world,
         free_time,
         params,
         deadline,
@@ -427,7 +419,7 @@ pub fn optimize(
         iterations += n;
         converged &= ok;
     }
-    let (_, max_violation) = merit(problem, world, &t, params);
+    let (_, max_violation) = merit(problem, &t, params);
     let mut stats = workspace.stats;
     stats.total_s = clock.elapsed().as_secs_f64();
     // Controls clamped to their box: the augmented Lagrangian meets the bounds only to its

@@ -14,7 +14,7 @@ use clarabel::solver::{
 };
 
 use super::{Trajectory, TrajoptParams};
-use crate::problem::{CollisionWorld, Problem, SignedDistance};
+use crate::problem::{Problem, SignedDistance};
 use crate::robot::{MAX_NX, MAX_PARTS};
 
 /// Time spent in the optimizer.
@@ -91,13 +91,13 @@ pub(super) struct Qp {
 /// Builds the QP around `t` with trust-region half width `radius`.
 pub(super) fn build(
     problem: &Problem,
-    world: &CollisionWorld,
     t: &Trajectory,
     free_time: bool,
     radius: f64,
     params: &TrajoptParams,
 ) -> Qp {
     let robot = problem.robot.as_ref();
+    let world = problem.world();
     let (nx, nu, dt) = (robot.nx(), robot.nu(), robot.dt());
     let steps = t.steps();
     let xi = |k: usize, i: usize| k * nx + i;
@@ -263,7 +263,6 @@ pub(super) fn build(
 pub(super) fn step(
     workspace: &mut QpWorkspace,
     problem: &Problem,
-    world: &CollisionWorld,
     t: &Trajectory,
     free_time: bool,
     radius: f64,
@@ -277,7 +276,7 @@ pub(super) fn step(
         n_eq,
         n_le,
         shape,
-    } = build(problem, world, t, free_time, radius, params);
+    } = build(problem, t, free_time, radius, params);
     let cones = [
         SupportedConeT::ZeroConeT(n_eq),
         SupportedConeT::NonnegativeConeT(n_le),
@@ -376,10 +375,9 @@ mod tests {
     #[test]
     fn the_qp_at_a_feasible_trajectory_has_zero_residual() {
         let (problem, t) = kink();
-        let world = problem.world();
         let params = TrajoptParams::default();
         for free_time in [false, true] {
-            let qp = build(&problem, world, &t, free_time, 0.5, &params);
+            let qp = build(&problem, &t, free_time, 0.5, &params);
             let r = residuals(&qp, &t);
             let equality = r[..qp.n_eq].iter().fold(0.0_f64, |m, v| m.max(v.abs()));
             // Only collision rows can be violated without slack, by at most the margin.
@@ -395,21 +393,20 @@ mod tests {
     #[test]
     fn one_sqp_step_on_a_perturbed_trajectory_reduces_the_merit() {
         let (problem, mut t) = kink();
-        let world = problem.world();
         let params = TrajoptParams::default();
         for k in 40..60 {
             t.x[k * 3 + 1] += 0.05;
         }
-        let (before, violation) = merit(&problem, world, &t, &params);
+        let (before, violation) = merit(&problem, &t, &params);
         assert!(violation > 1e-3, "the perturbation must show");
         let mut workspace = QpWorkspace::default();
         let (candidate, predicted) =
-            step(&mut workspace, &problem, world, &t, false, 0.5, &params).unwrap();
-        let (after, _) = merit(&problem, world, &candidate, &params);
+            step(&mut workspace, &problem, &t, false, 0.5, &params).unwrap();
+        let (after, _) = merit(&problem, &candidate, &params);
         assert!(after < before, "merit {before} -> {after}");
         assert!(predicted < before, "the model predicts a decrease");
         // A second solve at the same point reuses the solver and gives the same step.
-        let (again, _) = step(&mut workspace, &problem, world, &t, false, 0.5, &params).unwrap();
+        let (again, _) = step(&mut workspace, &problem, &t, false, 0.5, &params).unwrap();
         assert_eq!(workspace.stats.setups, 1);
         let gap = again
             .x

@@ -7,7 +7,8 @@ use rand::seq::IndexedRandom;
 use serde::{Deserialize, Serialize};
 
 use crate::diffusion::ScheduleKind;
-use crate::error::{InputError, check_name, parse_toml, read_text};
+use crate::error::{InputError, check_name, parse_toml};
+use crate::files::read_text;
 use crate::learn::{Condition, TrainConfig};
 use crate::seed::rng_for;
 

@@ -18,7 +18,8 @@ use serde::{Deserialize, Serialize};
 pub use config::{Space, TuneConfig};
 
 use crate::bench::Machine;
-use crate::error::{InputError, read_text, write_atomic};
+use crate::error::InputError;
+use crate::files::{read_text, write_atomic};
 use crate::learn::{Diverged, TrainConfig, train};
 use crate::parquet_io::TableWriter;
 use crate::progress;

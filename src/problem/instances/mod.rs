@@ -29,7 +29,8 @@ use self::geometry::round_milli;
 use self::obstacles::place_obstacles;
 use self::placement::StatePlacer;
 use super::{CollisionWorld, Environment, Problem};
-use crate::error::{InputError, read_text, write_atomic};
+use crate::error::InputError;
+use crate::files::{read_text, write_atomic};
 use crate::robot::Robot;
 use crate::seed::rng_for;
 
