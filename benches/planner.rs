@@ -7,7 +7,7 @@
 //! (what `dbtrain plan` generates by default); planner settings: `configs/planner/<robot>.toml`.
 
 use dbtrain::planner::{LibrarySource, default_params, plan};
-use dbtrain::primitive::{RolloutConfig, rollout_library};
+use dbtrain::primitive::baseline_library;
 use dbtrain::problem::Problem;
 
 #[path = "../tests/common/mod.rs"]
@@ -30,12 +30,7 @@ fn main() {
     println!("|---|---|---|---|---|---|");
     for (robot, instance) in common::CANONICAL {
         let problem = Problem::load(&common::problem_path(robot, instance)).expect("problem");
-        let config = RolloutConfig {
-            count: 2000,
-            seed: 0,
-            ..Default::default()
-        };
-        let library = rollout_library(problem.robot.as_ref(), &config, false);
+        let library = baseline_library(problem.robot.as_ref(), 2000, 0, false);
         let params = default_params(robot).expect("embedded planner config");
         let (mut first_t, mut first_c, mut best_c, mut opt_t, mut solved) =
             (vec![], vec![], vec![], vec![], 0);

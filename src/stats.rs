@@ -66,8 +66,64 @@ impl Spread {
     }
 }
 
+/// Spearman's rank correlation of paired samples (ties get their mean rank): how well one
+/// measure orders the runs as the other does (1: the same order), e.g. work units against wall
+/// time. None for fewer than two pairs or a constant sample.
+pub fn rank_correlation(a: &[f64], b: &[f64]) -> Option<f64> {
+    fn ranks(v: &[f64]) -> Vec<f64> {
+        let mut order: Vec<usize> = (0..v.len()).collect();
+        order.sort_by(|&i, &j| v[i].total_cmp(&v[j]));
+        let mut ranks = vec![0.0; v.len()];
+        let mut start = 0;
+        while start < order.len() {
+            let mut end = start + 1;
+            while end < order.len() && v[order[end]] == v[order[start]] {
+                end += 1;
+            }
+            let mean = (start + end - 1) as f64 / 2.0;
+            for &k in &order[start..end] {
+                ranks[k] = mean;
+            }
+            start = end;
+        }
+        ranks
+    }
+    let n = a.len().min(b.len());
+    if n < 2 {
+        return None;
+    }
+    let (ra, rb) = (ranks(&a[..n]), ranks(&b[..n]));
+    let mean = (n - 1) as f64 / 2.0;
+    let (mut cov, mut va, mut vb) = (0.0, 0.0, 0.0);
+    for (x, y) in ra.iter().zip(&rb) {
+        cov += (x - mean) * (y - mean);
+        va += (x - mean) * (x - mean);
+        vb += (y - mean) * (y - mean);
+    }
+    (va > 0.0 && vb > 0.0).then(|| cov / (va * vb).sqrt())
+}
+
 #[cfg(test)]
 mod tests {
+    use super::rank_correlation;
+
+    #[test]
+    fn rank_correlation_orders_and_ties() {
+        assert_eq!(
+            rank_correlation(&[1.0, 2.0, 3.0], &[10.0, 20.0, 35.0]),
+            Some(1.0)
+        );
+        assert_eq!(
+            rank_correlation(&[1.0, 2.0, 3.0], &[3.0, 2.0, 1.0]),
+            Some(-1.0)
+        );
+        assert_eq!(rank_correlation(&[1.0, 1.0], &[1.0, 2.0]), None);
+        assert_eq!(rank_correlation(&[1.0], &[1.0]), None);
+        // Ties share their mean rank: ranks (0, 1.5, 1.5, 3) against (0, 1, 2, 3).
+        let r = rank_correlation(&[1.0, 2.0, 2.0, 4.0], &[1.0, 2.0, 3.0, 4.0]).unwrap();
+        assert!((r - 4.5 / (4.5f64 * 5.0).sqrt()).abs() < 1e-12, "{r}");
+    }
+
     use super::*;
 
     #[test]

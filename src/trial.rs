@@ -50,6 +50,10 @@ pub struct Trial {
     pub solved: bool,
     /// Time to the first accepted solution (s): the planning loop only, not the inference.
     pub duration_s: Option<f64>,
+    /// The same duration in work units (s on the calibration machine, `planner::Work`): what
+    /// the loop did until then, counted, so it does not depend on the machine or its load.
+    #[serde(default)]
+    pub duration_work_s: Option<f64>,
     /// Cost of the first accepted solution (s).
     pub first_cost: Option<f64>,
     /// Cost of the best accepted solution (s).
@@ -124,6 +128,10 @@ pub fn run_trial(
         arm: label.arm,
         solved: !accepted.is_empty(),
         duration_s: accepted.first().map(|s| s.time_s),
+        duration_work_s: accepted
+            .first()
+            .and_then(|s| outcome.work_until(s.cost))
+            .map(|w| w.units_s()),
         first_cost: accepted.first().map(|s| s.cost),
         best_cost: accepted.iter().map(|s| s.cost).reduce(f64::min),
         solutions: outcome.solutions.len(),

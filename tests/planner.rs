@@ -242,3 +242,32 @@ fn the_embedded_per_robot_configs_parse_and_differ_by_robot() {
         );
     }
 }
+
+#[test]
+fn the_work_to_a_solution_is_counted_and_the_same_on_every_run() {
+    // The work-unit duration exists to rank runs without wall-time noise: the same run must
+    // give the same counts, and they must hold the search's and the optimizer's work.
+    let (robot, instance) = ("unicycle1_v0", "kink_0");
+    let problem = Problem::load(&problem_path(robot, instance)).unwrap();
+    let params = budgeted(robot, 2);
+    let works: Vec<_> = (0..2)
+        .map(|_| {
+            let outcome = run(&problem, robot, &params, 1);
+            let first = outcome.solutions.first().expect("a solution").cost;
+            let work = outcome.work_until(first).expect("the work to it");
+            let searched: usize = outcome
+                .iterations
+                .iter()
+                .map(|it| it.search.expansions)
+                .sum();
+            assert!(work.expansions > 0 && work.expansions as usize <= searched);
+            assert!(
+                work.collision_checks > 0 && work.factored_steps > 0 && work.evaluated_steps > 0
+            );
+            assert!(work.units_s() > 0.0);
+            work
+        })
+        .collect();
+    assert_eq!(works[0], works[1]);
+    assert!(run(&problem, robot, &params, 1).work_until(-1.0).is_none());
+}

@@ -54,6 +54,7 @@ fn test_trial(instance: &str, arm: Arm, found: &[(f64, f64)], inference_s: f64) 
         arm,
         solved: !found.is_empty(),
         duration_s: found.first().map(|f| f.0),
+        duration_work_s: None,
         first_cost: found.first().map(|f| f.1),
         best_cost: found.iter().map(|f| f.1).reduce(f64::min),
         solutions: found.len(),
@@ -377,6 +378,7 @@ fn write_results(trials: &[Trial], path: &Path) -> Result<(), InputError> {
         .text("arm", |t| t.arm.name().to_string())
         .bool("solved", |t| t.solved)
         .opt_f64("duration_s", |t| t.duration_s)
+        .opt_f64("duration_work_s", |t| t.duration_work_s)
         .opt_f64("first_cost", |t| t.first_cost)
         .opt_f64("best_cost", |t| t.best_cost)
         .u32("solutions", |t| t.solutions as u32)

@@ -2,7 +2,7 @@
 //! paper's regret r_x = 100·(x − x̃_baseline)/x̃_baseline per instance (§VI).
 
 use super::{Arm, BenchConfig, Trial};
-use crate::stats::{Spread, medians_by_key};
+use crate::stats::{Spread, medians_by_key, rank_correlation};
 
 /// The machine a bench ran on, for the report.
 #[derive(Debug, Clone, PartialEq)]
@@ -248,6 +248,7 @@ pub fn markdown(
         out.push_str(&table(&canonical, "instance"));
         out.push('\n');
     }
+    out.push_str(&work_units_line(trials));
     let per_instance = random_instances(trials);
     if !per_instance.is_empty() {
         out.push_str(&format!(
@@ -257,6 +258,23 @@ pub fn markdown(
         out.push_str(&table(&per_instance.iter().collect::<Vec<_>>(), "instance"));
     }
     out
+}
+
+/// How well the load-independent duration (work units, `planner::Work`) orders the solved
+/// trials as their wall-time duration does.
+fn work_units_line(trials: &[Trial]) -> String {
+    let pairs: Vec<(f64, f64)> = trials
+        .iter()
+        .filter_map(|t| Some((t.duration_s?, t.duration_work_s?)))
+        .collect();
+    let (wall, work): (Vec<f64>, Vec<f64>) = pairs.iter().copied().unzip();
+    match rank_correlation(&wall, &work) {
+        Some(r) => format!(
+            "Duration in work units (`duration_work_s` in results.parquet: the planner's counted work, weighted by seconds calibrated on the CI machine kind) against wall time over the {} solved trials: rank correlation {r:.3}.\n\n",
+            pairs.len()
+        ),
+        None => String::new(),
+    }
 }
 
 /// The main table: both arms on the random instances, one row per setting (pooled over the

@@ -15,12 +15,14 @@ use crate::problem::{AnytimeSolution, Problem};
 use crate::search::{SearchParams, SearchStats, primitive_index, search};
 
 mod params;
+mod work;
 
 use crate::seed::rng_for;
 use crate::trajopt::{TrajoptParams, optimize};
 pub use params::{
     PlannerOverrides, PlannerParams, TrajoptOverrides, TrajoptSettings, default_params,
 };
+pub use work::{WORK_WEIGHTS_S, Work};
 
 /// Where the planner's primitives come from: "give me the primitives for iteration i".
 pub trait PrimitiveSource {
@@ -65,6 +67,8 @@ pub struct IterationReport {
     pub search: SearchStats,
     /// Optimizer time (s), 0 when the search found nothing.
     pub optimizer_s: f64,
+    /// What the iteration did: its search, optimization and check, counted.
+    pub work: Work,
     /// Cost of the feasible solution this iteration produced, if any.
     pub cost: Option<f64>,
 }
@@ -83,6 +87,22 @@ pub struct PlanOutcome {
     /// optimization, the next iteration) was cut short, so the outcome depends on the
     /// machine's speed; false when it ended on its own (iteration budget, stop after first).
     pub hit_time_limit: bool,
+}
+
+impl PlanOutcome {
+    /// The work of the iterations up to the one that found the solution of cost `cost` (a
+    /// reported one), inclusive: the work a run took to reach it.
+    pub fn work_until(&self, cost: f64) -> Option<Work> {
+        let last = self
+            .iterations
+            .iter()
+            .position(|it| it.cost == Some(cost))?;
+        Some(
+            self.iterations[..=last]
+                .iter()
+                .fold(Work::default(), |sum, it| sum.plus(&it.work)),
+        )
+    }
 }
 
 /// Runs kMP-db-A* on `problem` with primitives from `source`, seeded by `seed`.
@@ -158,6 +178,12 @@ pub fn plan_observed(
             delta,
             search: found.stats,
             optimizer_s: 0.0,
+            work: Work {
+                expansions: found.stats.expansions as u64,
+                collision_checks: found.stats.collision_checks as u64,
+                nn_queries: found.stats.nn_queries as u64,
+                ..Work::default()
+            },
             cost: None,
         };
         if let Some(path) = found.solution {
@@ -175,6 +201,8 @@ pub fn plan_observed(
             };
             let result = optimize(problem, &path.states, &path.actions, true, &trajopt);
             report.optimizer_s = result.qp.total_s;
+            report.work.factored_steps = result.qp.factored_steps as u64;
+            report.work.evaluated_steps = (result.qp.evaluated_steps + result.actions.len()) as u64;
             let check = check_trajectory(
                 problem,
                 &result.states,

@@ -413,6 +413,7 @@ pub(super) fn solve(phase: Phase, t: &mut Trajectory, stats: &mut QpStats) -> (u
     // The signed distances of `t`'s states (from its last evaluation) and of a candidate's.
     let (mut distances, mut candidate_distances) = (Vec::new(), Vec::new());
     let mut current = setup.evaluate(t, &m, &mut distances);
+    stats.evaluated_steps += layout.steps;
     let mut damping = 1e-6;
     let mut steps = 0;
     let violation = |e: &Evaluation| e.dynamics.max(e.inequality);
@@ -445,6 +446,7 @@ pub(super) fn solve(phase: Phase, t: &mut Trajectory, stats: &mut QpStats) -> (u
             let clock = Instant::now();
             let solved = system.solve(MAX_TIME_SCALE_STEP);
             stats.solves += 1;
+            stats.factored_steps += layout.steps;
             stats.solve_s += clock.elapsed().as_secs_f64();
             if !solved {
                 damping = (damping * 100.0).min(1e6);
@@ -462,6 +464,7 @@ pub(super) fn solve(phase: Phase, t: &mut Trajectory, stats: &mut QpStats) -> (u
             for _ in 0..10 {
                 let candidate = setup.moved(t, &system, alpha);
                 let e = setup.evaluate(&candidate, &m, &mut candidate_distances);
+                stats.evaluated_steps += layout.steps;
                 if e.merit <= current.merit + 1e-4 * alpha * slope {
                     accepted = Some((candidate, e));
                     break;
@@ -501,6 +504,7 @@ pub(super) fn solve(phase: Phase, t: &mut Trajectory, stats: &mut QpStats) -> (u
         }
         last_violation = v;
         current = setup.evaluate(t, &m, &mut distances);
+        stats.evaluated_steps += layout.steps;
     }
     (steps, violation(&current) <= tolerance)
 }

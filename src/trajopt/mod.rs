@@ -258,6 +258,7 @@ fn sqp(phase: Phase, t: &mut Trajectory, workspace: &mut qp::QpWorkspace) -> (us
     let tolerance = params.phase_tolerance(free_time);
     let mut radius = params.trust_region;
     let (mut current, _) = merit(problem, t, params);
+    workspace.stats.evaluated_steps += t.steps();
     let mut iterations = 0;
     while iterations < params.max_iterations && Instant::now() < deadline {
         iterations += 1;
@@ -271,6 +272,7 @@ fn sqp(phase: Phase, t: &mut Trajectory, workspace: &mut qp::QpWorkspace) -> (us
             continue;
         };
         let (value, violation) = merit(problem, &candidate, params);
+        workspace.stats.evaluated_steps += candidate.steps();
         let step = candidate
             .x
             .iter()

@@ -26,6 +26,12 @@ pub struct QpStats {
     pub setups: usize,
     /// Time inside Clarabel (s).
     pub solve_s: f64,
+    /// Trajectory steps factorized: K per solved linear system (a QP, or a Gauss–Newton step's
+    /// banded system), the optimizer's main cost; counted for the work-unit durations.
+    pub factored_steps: usize,
+    /// Trajectory steps evaluated: K per evaluation of the merit (dynamics residuals and the
+    /// clearance of every footprint part), the other main cost.
+    pub evaluated_steps: usize,
     /// Total time of the optimization (s).
     pub total_s: f64,
 }
@@ -305,6 +311,7 @@ pub(super) fn step(
     let solver = workspace.solver.as_mut()?;
     solver.solve();
     workspace.stats.solves += 1;
+    workspace.stats.factored_steps += t.steps();
     workspace.stats.solve_s += clock.elapsed().as_secs_f64();
     if !matches!(
         solver.solution.status,
