@@ -1,14 +1,16 @@
 //! Calibrates the work units of `planner::Work`: runs kMP-db-A* to its first solution on the
 //! canonical problems and on random instances of all three robots, and fits the seconds per
-//! unit of each count by least squares of the relative error (weights kept ≥ 0), so that
-//! `Work::units_s` estimates the time to the first solution on this machine. Prints the fitted
-//! `WORK_WEIGHTS_S`, and how well the current weights and the fitted ones track wall time (rank
-//! correlation, ratio quartiles), per robot.
+//! unit of each planner count by least squares of the relative error (weights kept ≥ 0), so
+//! that `Work::units_s` estimates the time to the first solution on this machine; and times the
+//! shipped models (`runs/<robot>/`) sampling for those instances, for the seconds per network
+//! multiply-add (the median). Prints the fitted `WORK_WEIGHTS_S`, and how well the current
+//! weights and the fitted ones track wall time (rank correlation, ratio quartiles), per robot.
 //!
-//! Run with `cargo bench --bench work_units` (≈ 3 min) on one quiet core of the machine kind the
+//! Run with `cargo bench --bench work_units` (≈ 1 min) on one quiet core of the machine kind the
 //! weights are for; paste the printed constant into `src/planner/work.rs`.
 
 use dbtrain::dataset::DatasetConfig;
+use dbtrain::learn::ModelSet;
 use dbtrain::planner::{LibrarySource, Work, default_params, plan};
 use dbtrain::primitive::baseline_library;
 use dbtrain::problem::{Problem, generate_instance};
@@ -49,9 +51,10 @@ fn runs(robot: &'static str, problem: &Problem, seeds: u64, out: &mut Vec<Run>) 
     }
 }
 
-/// Non-negative least squares of `rows · w ≈ 1` (each row a run's counts over its time): the
-/// weights with the smallest relative errors, by dropping the most negative weight until none is.
-fn fit(runs: &[Run]) -> [f64; 5] {
+/// The planner's weights (the first five counts) by non-negative least squares of `rows · w ≈ 1`
+/// (each row a run's counts over its time): the weights with the smallest relative errors, by
+/// dropping the most negative weight until none is.
+fn fit(runs: &[Run]) -> [f64; 6] {
     let mut active: Vec<usize> = (0..5).collect();
     loop {
         let a = DMatrix::from_fn(runs.len(), active.len(), |i, j| {
@@ -68,7 +71,7 @@ fn fit(runs: &[Run]) -> [f64; 5] {
                 active.remove(worst);
             }
             _ => {
-                let mut weights = [0.0; 5];
+                let mut weights = [0.0; 6];
                 for (j, &k) in active.iter().enumerate() {
                     weights[k] = w[j];
                 }
@@ -79,7 +82,7 @@ fn fit(runs: &[Run]) -> [f64; 5] {
 }
 
 /// Rank correlation and the quartiles of predicted / measured time of `runs` under `weights`.
-fn agreement(runs: &[&Run], weights: &[f64; 5]) -> String {
+fn agreement(runs: &[&Run], weights: &[f64; 6]) -> String {
     let predicted: Vec<f64> = runs
         .iter()
         .map(|r| {
@@ -109,7 +112,7 @@ fn agreement(runs: &[&Run], weights: &[f64; 5]) -> String {
 }
 
 fn main() {
-    let mut all = Vec::new();
+    let (mut all, mut problems) = (Vec::new(), Vec::new());
     for (robot, instance) in common::CANONICAL {
         let problem = Problem::load(&common::problem_path(robot, instance)).expect("problem");
         runs(robot, &problem, 3, &mut all);
@@ -123,12 +126,44 @@ fn main() {
             let instance =
                 generate_instance(model.clone(), &config.instance, 4242, index).expect("instance");
             runs(robot, &instance.problem, 2, &mut all);
+            problems.push(instance.problem);
         }
     }
-    let weights = fit(&all);
+    let mut weights = fit(&all);
+    // The networks' weight: sampling time per multiply-add of the shipped models.
+    let mut sampling = Vec::new();
+    for robot in ["unicycle1_v0", "unicycle2_v0", "car1_v0"] {
+        let model: std::sync::Arc<dyn dbtrain::robot::Robot> =
+            dbtrain::robot::robot_by_name(robot).expect("robot").into();
+        let Ok(models) = ModelSet::load(&common::repo(&format!("runs/{robot}")), model.clone())
+        else {
+            continue;
+        };
+        let n0 = default_params(robot)
+            .expect("embedded planner config")
+            .primitives;
+        for problem in problems.iter().filter(|p| p.robot.name() == robot) {
+            for seed in 0..2 {
+                let source = models.source(problem, n0, seed);
+                sampling.push(Run {
+                    robot,
+                    time_s: source.inference_s,
+                    work: Work {
+                        network_macs: source.inference_macs,
+                        ..Work::default()
+                    },
+                });
+            }
+        }
+    }
+    let per_mac: Vec<f64> = sampling
+        .iter()
+        .map(|r| r.time_s / r.work.network_macs.max(1) as f64)
+        .collect();
+    weights[5] = quantile(&per_mac, 0.5).unwrap_or(0.0);
     let listed: Vec<String> = weights.iter().map(|w| format!("{w:.3e}")).collect();
     println!(
-        "pub const WORK_WEIGHTS_S: [f64; 5] = [{}];",
+        "pub const WORK_WEIGHTS_S: [f64; 6] = [{}];",
         listed.join(", ")
     );
     for (name, w) in [
@@ -141,5 +176,7 @@ fn main() {
             println!("  {robot}: {}", agreement(&of, &w));
         }
         println!("  all: {}", agreement(&all.iter().collect::<Vec<_>>(), &w));
+        let sampled: Vec<&Run> = sampling.iter().collect();
+        println!("  sampling (shipped models): {}", agreement(&sampled, &w));
     }
 }

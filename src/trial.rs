@@ -68,6 +68,9 @@ pub struct Trial {
     pub loop_s: f64,
     /// Time spent sampling primitives from the models before the loop (s); 0 for the baseline.
     pub inference_s: f64,
+    /// That sampling in work units (s on the calibration machine, `planner::Work`).
+    #[serde(default)]
+    pub inference_work_s: f64,
     /// When each accepted solution was found (s since the loop started), in order: the anytime
     /// curves of `anytime.svg`.
     #[serde(default)]
@@ -82,6 +85,13 @@ impl Trial {
     /// end-to-end duration a user waits for.
     pub fn duration_with_sampling_s(&self) -> Option<f64> {
         self.duration_s.map(|d| d + self.inference_s)
+    }
+
+    /// The end-to-end duration in work units: the loop's work to the first accepted solution
+    /// plus the sampling before it (s on the calibration machine). The same trial gives the
+    /// same value on any machine and under any load.
+    pub fn duration_work_with_sampling_s(&self) -> Option<f64> {
+        self.duration_work_s.map(|d| d + self.inference_work_s)
     }
 }
 
@@ -139,6 +149,7 @@ pub fn run_trial(
         iterations: outcome.iterations.len(),
         loop_s: outcome.time_s,
         inference_s: source.preparation_s(),
+        inference_work_s: source.preparation_work().units_s(),
         solution_times_s: accepted.iter().map(|s| s.time_s).collect(),
         solution_costs: accepted.iter().map(|s| s.cost).collect(),
     }

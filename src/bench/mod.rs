@@ -62,6 +62,7 @@ fn test_trial(instance: &str, arm: Arm, found: &[(f64, f64)], inference_s: f64) 
         iterations: 1,
         loop_s: 1.0,
         inference_s,
+        inference_work_s: 0.0,
         solution_times_s: found.iter().map(|f| f.0).collect(),
         solution_costs: found.iter().map(|f| f.1).collect(),
     }
@@ -386,6 +387,7 @@ fn write_results(trials: &[Trial], path: &Path) -> Result<(), InputError> {
         .u32("iterations", |t| t.iterations as u32)
         .f64("loop_s", |t| t.loop_s)
         .f64("inference_s", |t| t.inference_s)
+        .f64("inference_work_s", |t| t.inference_work_s)
         .opt_f64("duration_with_sampling_s", Trial::duration_with_sampling_s)
         .list_f64("solution_times_s", |t| &t.solution_times_s)
         .list_f64("solution_costs", |t| &t.solution_costs)

@@ -263,17 +263,23 @@ pub fn markdown(
 /// How well the load-independent duration (work units, `planner::Work`) orders the solved
 /// trials as their wall-time duration does.
 fn work_units_line(trials: &[Trial]) -> String {
-    let pairs: Vec<(f64, f64)> = trials
-        .iter()
-        .filter_map(|t| Some((t.duration_s?, t.duration_work_s?)))
-        .collect();
-    let (wall, work): (Vec<f64>, Vec<f64>) = pairs.iter().copied().unzip();
-    match rank_correlation(&wall, &work) {
-        Some(r) => format!(
-            "Duration in work units (`duration_work_s` in results.parquet: the planner's counted work, weighted by seconds calibrated on the CI machine kind) against wall time over the {} solved trials: rank correlation {r:.3}.\n\n",
-            pairs.len()
+    let correlation = |wall: fn(&Trial) -> Option<f64>, work: fn(&Trial) -> Option<f64>| {
+        let (a, b): (Vec<f64>, Vec<f64>) = trials
+            .iter()
+            .filter_map(|t| Some((wall(t)?, work(t)?)))
+            .unzip();
+        rank_correlation(&a, &b).map(|r| (r, a.len()))
+    };
+    let loop_only = correlation(|t| t.duration_s, |t| t.duration_work_s);
+    let end_to_end = correlation(
+        Trial::duration_with_sampling_s,
+        Trial::duration_work_with_sampling_s,
+    );
+    match (loop_only, end_to_end) {
+        (Some((r, n)), Some((r_all, _))) => format!(
+            "Durations in work units (`duration_work_s` and `inference_work_s` in results.parquet: the planner's and the networks' counted work, weighted by seconds calibrated on the CI machine kind) against wall time over the {n} solved trials: rank correlation {r:.3} for d, {r_all:.3} for d + sampling.\n\n"
         ),
-        None => String::new(),
+        _ => String::new(),
     }
 }
 

@@ -236,6 +236,14 @@ impl Ddpm {
         self.sample_with_steps(conditions, None, rng)
     }
 
+    /// Multiply-adds of drawing one sample with `steps` network evaluations (as
+    /// `sample_with_steps`): the evaluations times the network's parameters, the cost of
+    /// sampling counted rather than timed.
+    pub fn sample_macs(&self, steps: Option<usize>) -> u64 {
+        let evaluations = strided_timesteps(self.schedule.steps(), steps).len() as u64;
+        evaluations * self.model.num_params() as u64
+    }
+
     /// `sample` with `steps` (S, 2 ≤ S ≤ T; None: all T) network evaluations instead of T: the
     /// chain visits S timesteps spread evenly over T−1..0 and jumps between them by the same
     /// posterior step over the skipped interval (DDIM's strided sampling with η = 1; S = T is

@@ -62,10 +62,11 @@ impl Validation {
 }
 
 /// The score of `trials` against the baseline's on the same set: 10 × success rate, minus the
-/// median over solved trials of duration (end to end: sampling included) / baseline median
-/// duration on that instance, minus the
-/// same for the best cost (a ratio of 2 where nothing is comparable). Higher is better; the
-/// baseline scores about 10·p − 2 against itself.
+/// median over solved trials of duration / baseline median duration on that instance, minus
+/// the same for the best cost (a ratio of 2 where nothing is comparable). The duration is end to
+/// end (the models' sampling included) and in work units (`planner::Work`), so the same models
+/// get the same score on any machine and under any load. Higher is better; the baseline scores
+/// about 10·p − 2 against itself.
 pub fn score(trials: &[Trial], baseline: &[Trial]) -> f64 {
     let ratios = |f: fn(&Trial) -> Option<f64>| {
         let per_instance = medians_by_key(
@@ -84,7 +85,7 @@ pub fn score(trials: &[Trial], baseline: &[Trial]) -> f64 {
         .unwrap_or(2.0)
     };
     let success = trials.iter().filter(|t| t.solved).count() as f64 / trials.len().max(1) as f64;
-    10.0 * success - ratios(Trial::duration_with_sampling_s) - ratios(|t| t.best_cost)
+    10.0 * success - ratios(Trial::duration_work_with_sampling_s) - ratios(|t| t.best_cost)
 }
 
 pub(super) fn validation(

@@ -13,7 +13,7 @@ use rand_chacha::ChaCha8Rng;
 use super::TrainConfig;
 use super::layout::{Condition, ProblemFeatures, condition_len, decode_sample, sample_len};
 use crate::diffusion::Ddpm;
-use crate::planner::PrimitiveSource;
+use crate::planner::{PrimitiveSource, Work};
 use crate::primitive::{Primitive, order_by_dispersion};
 use crate::problem::Problem;
 use crate::robot::Robot;
@@ -116,10 +116,13 @@ impl ModelSet {
             seed,
             batches: 0,
             cache: Vec::new(),
+            macs: 0,
             inference_s: 0.0,
+            inference_macs: 0,
         };
         source.extend(self.cache_factor.max(1) * n0.max(1));
         source.inference_s = clock.elapsed().as_secs_f64();
+        source.inference_macs = source.macs;
         source
     }
 
@@ -132,6 +135,7 @@ impl ModelSet {
         features: &ProblemFeatures,
         wanted: usize,
         rng: &mut ChaCha8Rng,
+        macs: &mut u64,
     ) -> Vec<Primitive> {
         let mut decoded = Vec::new();
         for _round in 0..SAMPLING_ROUNDS {
@@ -145,6 +149,7 @@ impl ModelSet {
                     features.values(rel_loc).vector(&self.conditions)
                 })
                 .collect();
+            *macs += drawn as u64 * model.sample_macs(self.sampling_steps);
             match model.sample_with_steps(&conditions, self.sampling_steps, rng) {
                 Ok(samples) => decoded.extend(
                     samples
@@ -174,8 +179,12 @@ pub struct DiffusionSource<'a> {
     /// Sampling batches so far (each draws from its own random streams).
     batches: u64,
     cache: Vec<Primitive>,
+    /// Network multiply-adds of every sample drawn so far.
+    macs: u64,
     /// Time spent sampling and decoding before the loop (s): reported apart from planning time.
     pub inference_s: f64,
+    /// The network multiply-adds of that sampling: the same, counted (`planner::Work`).
+    pub inference_macs: u64,
 }
 
 impl DiffusionSource<'_> {
@@ -204,7 +213,14 @@ impl DiffusionSource<'_> {
         for (slot, (length, model, fraction)) in models.models.iter().enumerate() {
             let wanted = (fraction * count as f64).round() as usize;
             let mut rng = rng_for(derive_seed(self.seed, &[slot as u64, batch]), 0);
-            let decoded = models.sample_decoded(model, *length, &self.features, wanted, &mut rng);
+            let decoded = models.sample_decoded(
+                model,
+                *length,
+                &self.features,
+                wanted,
+                &mut rng,
+                &mut self.macs,
+            );
             // Ordered like the baseline library (greedy max-min dispersion), so that the first
             // n_i cover the model's support instead of repeating its modes; a stratified key
             // (k + u)/n per length then makes every prefix of the sorted batch a mix.
@@ -234,5 +250,12 @@ impl PrimitiveSource for DiffusionSource<'_> {
 
     fn preparation_s(&self) -> f64 {
         self.inference_s
+    }
+
+    fn preparation_work(&self) -> Work {
+        Work {
+            network_macs: self.inference_macs,
+            ..Work::default()
+        }
     }
 }

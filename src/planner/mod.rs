@@ -34,6 +34,12 @@ pub trait PrimitiveSource {
     fn preparation_s(&self) -> f64 {
         0.0
     }
+
+    /// The work of that preparation, counted (`Work::network_macs` for a model's sampling;
+    /// nothing for a library).
+    fn preparation_work(&self) -> Work {
+        Work::default()
+    }
 }
 
 /// The baseline: a prefix of a library in coverage order (n_i primitives in iteration i).

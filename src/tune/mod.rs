@@ -253,7 +253,7 @@ fn report(
         config.name, config.base.robot, config.trials
     );
     out.push_str(&format!(
-        "On {} ({} logical cores), dbtrain {}. Rungs of {:?} epochs, the best 1/{} of each rung go on. Score: the trainer's planner score on its validation set (10 × success rate − median duration ratio − median best-cost ratio against the baseline's trials, shared by every trial; the baseline scores {} against itself), the best over the trial's evaluations so far. Durations are wall time, so a rerun on another machine can rank close trials differently.\n\n",
+        "On {} ({} logical cores), dbtrain {}. Rungs of {:?} epochs, the best 1/{} of each rung go on. Score: the trainer's planner score on its validation set (10 × success rate − median duration ratio − median best-cost ratio against the baseline's trials, shared by every trial; the baseline scores {} against itself), the best over the trial's evaluations so far. Durations are in work units (the planner's and the networks' counted work), so a rerun on another machine ranks the trials the same unless a time limit cut a planner run short.\n\n",
         machine.cpu,
         machine.cores,
         env!("CARGO_PKG_VERSION"),
