@@ -156,3 +156,36 @@ fn shipped_tune_configs_load() {
         assert!(config.rungs().len() >= 2, "{}", path.display());
     }
 }
+
+#[test]
+fn trials_trained_side_by_side_score_as_one_after_another() {
+    // The scores are in work units, so training a rung's trials two at a time must give the
+    // same table as training them one by one.
+    let tables: Vec<Vec<String>> = [1, 2]
+        .iter()
+        .map(|jobs| {
+            let dir = scratch(&format!("tune_jobs_{jobs}"));
+            let config = tiny_tune(&dir, |text| format!("jobs = {jobs}\n{text}"));
+            let out = dir.join("out");
+            let run = dbtrain(&[
+                "tune",
+                "--config",
+                config.to_str().unwrap(),
+                "--out",
+                out.to_str().unwrap(),
+            ]);
+            assert!(
+                run.status.success(),
+                "{}",
+                String::from_utf8_lossy(&run.stderr)
+            );
+            String::from_utf8_lossy(&run.stdout)
+                .lines()
+                .filter(|l| l.starts_with("| "))
+                .map(str::to_string)
+                .collect()
+        })
+        .collect();
+    assert!(tables[0].len() >= 4, "{:?}", tables[0]);
+    assert_eq!(tables[0], tables[1]);
+}

@@ -60,6 +60,12 @@ struct RawConfig {
     max_epochs: usize,
     #[serde(default)]
     space: Space,
+    #[serde(default = "one")]
+    jobs: usize,
+}
+
+fn one() -> usize {
+    1
 }
 
 fn default_trials() -> usize {
@@ -97,6 +103,10 @@ pub struct TuneConfig {
     pub max_epochs: usize,
     /// The search space.
     pub space: Space,
+    /// Trials of a rung trained at a time (0: one per core); they share that many threads. Not
+    /// part of the tune's identity: the scores are in work units, so the results are the same.
+    #[serde(skip)]
+    pub jobs: usize,
 }
 
 impl TuneConfig {
@@ -138,6 +148,7 @@ impl TuneConfig {
             seed: raw.seed,
             eta: raw.eta,
             min_epochs: raw.min_epochs,
+            jobs: raw.jobs,
             max_epochs: raw.max_epochs,
             space: raw.space,
         };

@@ -13,6 +13,7 @@ mod config;
 use std::path::{Path, PathBuf};
 
 use anyhow::Context;
+use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
 pub use config::{Space, TuneConfig};
@@ -85,7 +86,7 @@ pub fn run(config: &TuneConfig, out: &Path, progress: bool) -> anyhow::Result<Tu
     std::fs::create_dir_all(out.join("trials"))
         .with_context(|| format!("cannot create the output folder {}", out.display()))?;
     let state_path = out.join("state.json");
-    let mut state = if state_path.exists() {
+    let state = if state_path.exists() {
         let state: State = serde_json::from_str(&read_text(&state_path)?)
             .with_context(|| format!("{}: unreadable progress file", state_path.display()))?;
         if state.fingerprint != config.fingerprint() {
@@ -115,62 +116,59 @@ pub fn run(config: &TuneConfig, out: &Path, progress: bool) -> anyhow::Result<Tu
     );
     bar.set_prefix(format!("tune {}", config.name));
     let shared_baseline = out.join("baseline.json");
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(config.jobs)
+        .build()
+        .context("cannot start the trials' threads")?;
+    let state = std::sync::Mutex::new(state);
     let mut survivors: Vec<usize> = (0..config.trials).collect();
     let mut trained = 0;
     for (rung, &epochs) in rungs.iter().enumerate() {
-        for &trial in &survivors {
-            if state
-                .results
+        let pending: Vec<usize> = {
+            let state = state
+                .lock()
+                .map_err(|_| anyhow::anyhow!("a trial panicked"))?;
+            survivors
                 .iter()
-                .any(|r| r.rung == rung && r.trial == trial)
-            {
+                .copied()
+                .filter(|&t| !state.results.iter().any(|r| r.rung == rung && r.trial == t))
+                .collect()
+        };
+        bar.inc((survivors.len() - pending.len()) as u64);
+        // The first training runs the baseline that every other trial copies, so it runs alone.
+        let alone = usize::from(!shared_baseline.exists()).min(pending.len());
+        let (first, rest) = pending.split_at(alone);
+        for group in [first, rest] {
+            let one = |&trial: &usize| -> anyhow::Result<()> {
+                let result = train_trial(config, out, &shared_baseline, trial, rung, epochs)?;
+                let mut state = state
+                    .lock()
+                    .map_err(|_| anyhow::anyhow!("a trial panicked"))?;
+                if let Some(score) = result.baseline_score {
+                    state.baseline_score = Some(score);
+                }
+                bar.set_message(format!(
+                    "rung {rung} ({epochs} epochs), last score {}",
+                    result
+                        .result
+                        .score
+                        .map_or("— (diverged)".to_string(), |s| format!("{s:.2}"))
+                ));
+                state.results.push(result.result);
+                write_atomic(&state_path, serde_json::to_string(&*state)?.as_bytes())?;
                 bar.inc(1);
-                continue;
-            }
-            let dir = trial_dir(out, trial);
-            std::fs::create_dir_all(&dir)
-                .with_context(|| format!("cannot create {}", dir.display()))?;
-            if shared_baseline.exists() && !dir.join("baseline.json").exists() {
-                let bytes = std::fs::read(&shared_baseline)
-                    .with_context(|| format!("cannot read {}", shared_baseline.display()))?;
-                write_atomic(&dir.join("baseline.json"), &bytes)?;
-            }
-            let started = std::time::Instant::now();
-            let score = match train(&config.trial(trial, epochs), &dir, false) {
-                Ok(summary) => {
-                    state.baseline_score = Some(summary.baseline_score);
-                    summary.best.map(|(score, _)| score)
-                }
-                Err(e) if e.downcast_ref::<Diverged>().is_some() => {
-                    progress::line(format_args!(
-                        "trial {trial}, rung {rung}: {e:#}; it counts as failed"
-                    ));
-                    None
-                }
-                Err(e) => {
-                    return Err(e.context(format!("trial {trial}, rung {rung} ({epochs} epochs)")));
-                }
+                Ok(())
             };
-            if !shared_baseline.exists() {
-                let bytes = std::fs::read(dir.join("baseline.json"))
-                    .context("the first trial's baseline")?;
-                write_atomic(&shared_baseline, &bytes)?;
+            if config.jobs == 1 {
+                group.iter().try_for_each(one)?;
+            } else {
+                pool.install(|| group.par_iter().try_for_each(one))?;
             }
-            state.results.push(RungResult {
-                rung,
-                trial,
-                epochs,
-                score,
-                wall_s: started.elapsed().as_secs_f64(),
-            });
-            write_atomic(&state_path, serde_json::to_string(&state)?.as_bytes())?;
-            trained += 1;
-            bar.set_message(format!(
-                "rung {rung} ({epochs} epochs), last score {}",
-                score.map_or("— (diverged)".to_string(), |s| format!("{s:.2}"))
-            ));
-            bar.inc(1);
+            trained += group.len();
         }
+        let state = state
+            .lock()
+            .map_err(|_| anyhow::anyhow!("a trial panicked"))?;
         if rung + 1 < rungs.len() {
             survivors = ranked(&state.results, rung);
             survivors.truncate(sizes[rung + 1]);
@@ -178,6 +176,11 @@ pub fn run(config: &TuneConfig, out: &Path, progress: bool) -> anyhow::Result<Tu
         }
     }
     bar.finish_and_clear();
+    let mut state = state
+        .into_inner()
+        .map_err(|_| anyhow::anyhow!("a trial panicked"))?;
+    // Finished in whatever order the workers ended: list them by rung and trial.
+    state.results.sort_by_key(|r| (r.rung, r.trial));
     let last = rungs.len() - 1;
     let best = *ranked(&state.results, last)
         .first()
@@ -203,7 +206,7 @@ pub fn run(config: &TuneConfig, out: &Path, progress: bool) -> anyhow::Result<Tu
             &state.results,
             best,
             state.baseline_score,
-            &Machine::this(1),
+            &Machine::this(pool.current_num_threads()),
         )
         .as_bytes(),
     )?;
@@ -214,6 +217,60 @@ pub fn run(config: &TuneConfig, out: &Path, progress: bool) -> anyhow::Result<Tu
         best_run: trial_dir(out, best),
         trained,
         wall_s: clock.elapsed().as_secs_f64(),
+    })
+}
+
+/// A trial × rung training's result, and the baseline's score it was measured against.
+struct Trained {
+    result: RungResult,
+    baseline_score: Option<f64>,
+}
+
+/// Trains `trial` to `epochs` (resuming its run folder) against the tune's shared baseline, which
+/// the first training writes; a diverging loss makes a failed result, not an error.
+fn train_trial(
+    config: &TuneConfig,
+    out: &Path,
+    shared_baseline: &Path,
+    trial: usize,
+    rung: usize,
+    epochs: usize,
+) -> anyhow::Result<Trained> {
+    let dir = trial_dir(out, trial);
+    std::fs::create_dir_all(&dir).with_context(|| format!("cannot create {}", dir.display()))?;
+    if shared_baseline.exists() && !dir.join("baseline.json").exists() {
+        let bytes = std::fs::read(shared_baseline)
+            .with_context(|| format!("cannot read {}", shared_baseline.display()))?;
+        write_atomic(&dir.join("baseline.json"), &bytes)?;
+    }
+    let started = std::time::Instant::now();
+    let (score, baseline_score) = match train(&config.trial(trial, epochs), &dir, false) {
+        Ok(summary) => (
+            summary.best.map(|(score, _)| score),
+            Some(summary.baseline_score),
+        ),
+        Err(e) if e.downcast_ref::<Diverged>().is_some() => {
+            progress::line(format_args!(
+                "trial {trial}, rung {rung}: {e:#}; it counts as failed"
+            ));
+            (None, None)
+        }
+        Err(e) => return Err(e.context(format!("trial {trial}, rung {rung} ({epochs} epochs)"))),
+    };
+    if !shared_baseline.exists() {
+        let bytes =
+            std::fs::read(dir.join("baseline.json")).context("the first trial's baseline")?;
+        write_atomic(shared_baseline, &bytes)?;
+    }
+    Ok(Trained {
+        result: RungResult {
+            rung,
+            trial,
+            epochs,
+            score,
+            wall_s: started.elapsed().as_secs_f64(),
+        },
+        baseline_score,
     })
 }
 
