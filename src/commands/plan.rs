@@ -225,14 +225,21 @@ fn flag_error(e: InputError, overrides: &PlannerOverrides) -> anyhow::Error {
         return e.into();
     };
     let given = toml::Table::try_from(overrides).unwrap_or_default();
-    let flag = <PlannerOverrides as clap::Args>::augment_args(clap::Command::new("plan"))
-        .get_arguments()
-        .find(|a| a.get_id() == field.as_str())
-        .and_then(|a| a.get_long().map(str::to_string));
-    match flag {
-        Some(flag) if given.contains_key(&field) => {
-            anyhow::anyhow!("--{flag}: {field}: {message}")
+    let command = <PlannerOverrides as clap::Args>::augment_args(clap::Command::new("plan"));
+    let long = |id: &str| {
+        command
+            .get_arguments()
+            .find(|a| a.get_id() == id)
+            .and_then(|a| a.get_long().map(|l| format!("--{l}")))
+    };
+    match long(&field) {
+        Some(flag) if given.contains_key(&field) => anyhow::anyhow!("{flag}: {field}: {message}"),
+        _ => {
+            let flags: Vec<String> = given.keys().filter_map(|k| long(k)).collect();
+            anyhow::anyhow!(
+                "{}: the planner's {field} (from the config) then {message}",
+                flags.join(", ")
+            )
         }
-        _ => anyhow::anyhow!("the flags make the planner's {field} invalid: it {message}"),
     }
 }
