@@ -92,16 +92,9 @@ impl ClearanceField {
             let a = &o.aabb;
             let xs = grid.touched_cells_clamped(a[0] - CLEARANCE_CAP, a[2] + CLEARANCE_CAP, 0);
             let ys = grid.touched_cells_clamped(a[1] - CLEARANCE_CAP, a[3] + CLEARANCE_CAP, 1);
-            for cy in ys {
-                let py = grid.centre(cy, 1);
-                let gy = (a[1] - py).max(py - a[3]).max(0.0);
-                for cx in xs.clone() {
-                    let px = grid.centre(cx, 0);
-                    let gx = (a[0] - px).max(px - a[2]).max(0.0);
-                    let v = &mut values[grid.index([cx, cy])];
-                    *v = v.min(gx.hypot(gy) as f32);
-                }
-            }
+            grid.box_distances(xs, ys, [a[0], a[1]], [a[2], a[3]], |cell, distance| {
+                values[cell] = values[cell].min(distance as f32);
+            });
         }
         ClearanceField { grid, values }
     }

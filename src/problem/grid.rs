@@ -127,6 +127,28 @@ impl MapGrid {
         self.floor_index(lo, k)..=self.clamped_index(hi, k)
     }
 
+    /// Calls `f(cell index, distance)` for every cell in the ranges `xs` × `ys` (rows outer)
+    /// with the distance (m) from its centre to the box `[lo, hi]` (0 inside): the clearance
+    /// field and the path grid both paint the cells near each obstacle this way.
+    pub fn box_distances(
+        &self,
+        xs: RangeInclusive<usize>,
+        ys: RangeInclusive<usize>,
+        lo: [f64; 2],
+        hi: [f64; 2],
+        mut f: impl FnMut(usize, f64),
+    ) {
+        for cy in ys {
+            let y = self.centre(cy, 1);
+            let gy = (lo[1] - y).max(y - hi[1]).max(0.0);
+            for cx in xs.clone() {
+                let x = self.centre(cx, 0);
+                let gx = (lo[0] - x).max(x - hi[0]).max(0.0);
+                f(self.index([cx, cy]), gx.hypot(gy));
+            }
+        }
+    }
+
     /// The cells along axis `k` that the interval `[lo, hi]` covers entirely (a cell's edges
     /// count as inside), clamped into the grid; possibly empty.
     pub fn covered_cells(&self, lo: f64, hi: f64, k: usize) -> Range<usize> {

@@ -138,6 +138,19 @@ impl Problem {
         goal: Vec<f64>,
     ) -> Problem {
         let world = Arc::new(CollisionWorld::new(&environment.obstacles));
+        Problem::with_world(name, environment, world, robot, start, goal)
+    }
+
+    /// `new` with the collision world of `environment` already built (random instances build
+    /// it to place the start and goal).
+    pub(crate) fn with_world(
+        name: Option<String>,
+        environment: Environment,
+        world: Arc<CollisionWorld>,
+        robot: Arc<dyn Robot>,
+        start: Vec<f64>,
+        goal: Vec<f64>,
+    ) -> Problem {
         Problem {
             name,
             environment,

@@ -58,17 +58,11 @@ impl PathGrid {
             let hi = [o.center[0] + 0.5 * o.size[0], o.center[1] + 0.5 * o.size[1]];
             let xs = grid.touched_cells(lo[0] - radius, hi[0] + radius, 0);
             let ys = grid.touched_cells(lo[1] - radius, hi[1] + radius, 1);
-            for cy in ys {
-                let y = grid.centre(cy, 1);
-                let gy = (lo[1] - y).max(y - hi[1]).max(0.0);
-                for cx in xs.clone() {
-                    let x = grid.centre(cx, 0);
-                    let gx = (lo[0] - x).max(x - hi[0]).max(0.0);
-                    if gx.hypot(gy) <= radius {
-                        free[grid.index([cx, cy])] = false;
-                    }
+            grid.box_distances(xs, ys, lo, hi, |cell, distance| {
+                if distance <= radius {
+                    free[cell] = false;
                 }
-            }
+            });
         }
         let mut labels = vec![BLOCKED; free.len()];
         let mut queue = VecDeque::new();

@@ -243,7 +243,7 @@ pub fn generate_instance(
             max: [width, height],
             obstacles,
         };
-        let world = CollisionWorld::new(&environment.obstacles);
+        let world = Arc::new(CollisionWorld::new(&environment.obstacles));
         let grid = PathGrid::new(&environment, half_width);
         let min_separation = params.min_separation.unwrap_or(0.5 * width.min(height));
         let placer = StatePlacer {
@@ -269,9 +269,10 @@ pub fn generate_instance(
                     separation,
                     params: params.clone(),
                 };
-                let problem = Problem::new(
+                let problem = Problem::with_world(
                     Some(format!("random_{}_{seed}_{index:04}", robot.name())),
                     environment,
+                    world,
                     robot,
                     start,
                     goal,
