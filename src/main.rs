@@ -54,11 +54,14 @@ enum Command {
     /// validation set every few epochs and keeping the best checkpoint; resumes an interrupted
     /// run. Writes runs/<name>/ (checkpoints, metrics.parquet, training.svg).
     Train(commands::TrainArgs),
-    /// Search training hyperparameters by successive halving (paper §VI): trial configs drawn
-    /// from a space around a base training config, each trained for a few epochs and scored by
-    /// the planner on the validation set; the best 1/η go on with η times the epochs. Writes
-    /// runs/<name>/tune/ (one training run per trial, report.md, results.parquet, best.toml);
-    /// resumable.
+    /// Search training hyperparameters by asynchronous successive halving (ASHA, paper §VI):
+    /// trial configs drawn from a space around a base training config, each trained for a few
+    /// epochs and scored by the planner on the validation set; a trial in the top 1/η of its
+    /// rung goes on with η times the epochs. Writes runs/<name>/tune/ (the study journal, one
+    /// training run per trial, report.md, results.parquet, best.toml); resumable. Running the
+    /// same command again while one runs — here or on a machine sharing the folder — adds a
+    /// worker to the same study; `jobs` in the config sets the trainings each worker runs at a
+    /// time.
     Tune(commands::JobArgs),
     /// Benchmark a trained run against the baseline (paper §VI): random instances and canonical
     /// problems × trials, both arms with the same planner seeds, the default planner setting and

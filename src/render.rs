@@ -1,5 +1,6 @@
 //! Pictures of a problem and, optionally, a trajectory: obstacles, map bounds, start and goal
-//! poses, the path and the robot's footprint along it (car and trailer), as SVG or PNG.
+//! poses, the path and the robot's footprint along it (car and trailer), as SVG or PNG; and the
+//! font, panel and error plumbing that the other plots (training, anytime, tune) share.
 
 use std::path::Path;
 use std::sync::OnceLock;
@@ -33,6 +34,24 @@ pub(crate) fn font_available() -> bool {
             })
         })
     })
+}
+
+/// A chart builder for one panel of a plot (training curves, anytime curves, tune scores), with
+/// its title and room for the axis labels when a font is available (`text`).
+pub(crate) fn panel<'a, 'b, DB: DrawingBackend>(
+    area: &'a DrawingArea<DB, plotters::coord::Shift>,
+    title: &str,
+    text: bool,
+) -> ChartBuilder<'a, 'b, DB> {
+    let mut chart = ChartBuilder::on(area);
+    chart.margin(15);
+    if text {
+        chart
+            .caption(title, ("sans-serif", 16))
+            .x_label_area_size(35)
+            .y_label_area_size(50);
+    }
+    chart
 }
 
 /// A trajectory to draw over the problem.

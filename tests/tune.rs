@@ -1,10 +1,13 @@
-//! `dbtrain tune` end to end on the tiny data: successive halving over three trials, a shared
-//! baseline, the report, results and best config, resume, a diverging trial that fails alone,
-//! and clear config errors.
+//! `dbtrain tune` end to end on the tiny data: asynchronous successive halving over three trials,
+//! a shared baseline, the report, results and best config, resume, a diverging trial that fails
+//! alone, clear config errors, and several worker processes on one study, one of them killed.
 
 mod common;
 
-use common::{dbtrain, repo, scratch};
+use std::path::Path;
+use std::process::{Command, Stdio};
+
+use common::{SAFETY_NET_S, dbtrain, repo, scratch};
 use dbtrain::dataset::{DatasetConfig, Shard};
 use dbtrain::learn::{TrainConfig, checkpoint_epochs};
 
@@ -50,7 +53,7 @@ fn tune_halves_trains_the_winner_longest_and_resumes() {
     let stderr = String::from_utf8_lossy(&first.stderr);
     assert!(first.status.success(), "{stderr}");
     assert!(
-        stderr.contains("4 trial×rung trainings now (4 results in all)"),
+        stderr.contains("4 trial×rung trainings now (4 results in all,"),
         "{stderr}"
     );
     let stdout = String::from_utf8_lossy(&first.stdout);
@@ -92,7 +95,7 @@ fn tune_halves_trains_the_winner_longest_and_resumes() {
     let stderr = String::from_utf8_lossy(&again.stderr);
     assert!(again.status.success(), "{stderr}");
     assert!(
-        stderr.contains("0 trial×rung trainings now (4 results in all)"),
+        stderr.contains("0 trial×rung trainings now (4 results in all,"),
         "{stderr}"
     );
 }
@@ -188,4 +191,137 @@ fn trials_trained_side_by_side_score_as_one_after_another() {
         .collect();
     assert!(tables[0].len() >= 4, "{:?}", tables[0]);
     assert_eq!(tables[0], tables[1]);
+}
+
+/// The rows of the report table that `dbtrain tune` prints.
+fn table(stdout: &[u8]) -> Vec<String> {
+    String::from_utf8_lossy(stdout)
+        .lines()
+        .filter(|l| l.starts_with("| "))
+        .map(str::to_string)
+        .collect()
+}
+
+/// The journal's entries as JSON values.
+fn journal(out: &Path) -> Vec<serde_json::Value> {
+    std::fs::read_to_string(out.join("study.jsonl"))
+        .unwrap_or_default()
+        .lines()
+        .filter_map(|l| serde_json::from_str(l).ok())
+        .collect()
+}
+
+#[test]
+fn workers_share_one_study_and_pick_up_a_killed_workers_training() {
+    let dir = scratch("tune_workers");
+    let config = tiny_tune(&dir, |text| text.replace("trials = 3", "trials = 5"));
+    let tune = |out: &Path| {
+        let mut command = Command::new(env!("CARGO_BIN_EXE_dbtrain"));
+        command.args([
+            "tune",
+            "--config",
+            config.to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+        ]);
+        command
+    };
+    // The reference: one worker process, one training at a time.
+    let one = tune(&dir.join("one")).output().unwrap();
+    assert!(
+        one.status.success(),
+        "{}",
+        String::from_utf8_lossy(&one.stderr)
+    );
+    let reference = table(&one.stdout);
+    assert!(reference.len() >= 6, "{reference:?}");
+
+    // Three worker processes on another study of the same config: the first is killed in the
+    // middle of its second training, the two others join and finish the study.
+    let out = dir.join("many");
+    let mut first = tune(&out)
+        .stdout(Stdio::null())
+        .stderr(Stdio::null())
+        .spawn()
+        .unwrap();
+    let clock = std::time::Instant::now();
+    let ops =
+        |entries: &[serde_json::Value], op: &str| entries.iter().filter(|e| e["op"] == op).count();
+    while !(ops(&journal(&out), "done") == 1 && ops(&journal(&out), "claim") == 2) {
+        assert!(
+            clock.elapsed().as_secs_f64() < SAFETY_NET_S,
+            "no second claim"
+        );
+        std::thread::sleep(std::time::Duration::from_millis(20));
+    }
+    first.kill().unwrap();
+    first.wait().unwrap();
+    let before = journal(&out);
+    let killed = before
+        .iter()
+        .rfind(|e| e["op"] == "claim")
+        .cloned()
+        .unwrap();
+    assert_eq!(
+        ops(&before, "done"),
+        1,
+        "killed in the middle of a training"
+    );
+
+    let joined: Vec<_> = (0..2)
+        .map(|_| {
+            tune(&out)
+                .stdout(Stdio::piped())
+                .stderr(Stdio::piped())
+                .spawn()
+                .unwrap()
+        })
+        .collect();
+    for worker in joined {
+        let output = worker.wait_with_output().unwrap();
+        assert!(
+            output.status.success(),
+            "{}",
+            String::from_utf8_lossy(&output.stderr)
+        );
+        assert_eq!(
+            table(&output.stdout),
+            reference,
+            "the same study as one worker's"
+        );
+    }
+
+    let entries = journal(&out);
+    let key = |e: &serde_json::Value| (e["trial"].clone(), e["rung"].clone());
+    let mut done: Vec<_> = entries
+        .iter()
+        .filter(|e| e["op"] == "done")
+        .map(|e| key(&e["result"]))
+        .collect();
+    let trainings = done.len();
+    done.sort_by_key(|k| format!("{k:?}"));
+    done.dedup();
+    assert_eq!(done.len(), trainings, "no trial × rung trained twice");
+    assert_eq!(
+        trainings,
+        ops(&journal(&dir.join("one")), "done"),
+        "as many trainings as one worker's"
+    );
+    let retaken: Vec<_> = entries
+        .iter()
+        .filter(|e| e["op"] == "claim" && key(e) == key(&killed))
+        .map(|e| e["process"]["pid"].clone())
+        .collect();
+    assert_eq!(
+        retaken.len(),
+        2,
+        "the killed worker's training was claimed again"
+    );
+    assert_ne!(retaken[0], retaken[1]);
+    let pids: std::collections::BTreeSet<String> = entries
+        .iter()
+        .filter(|e| e["op"] == "claim")
+        .map(|e| e["process"]["pid"].to_string())
+        .collect();
+    assert_eq!(pids.len(), 3, "three workers took part");
 }

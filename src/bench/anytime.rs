@@ -129,15 +129,7 @@ pub fn anytime_svg(trials: &[Trial], time_limit_s: f64) -> anyhow::Result<String
             ),
         ];
         for (p, (panel, (caption, y_range, y_desc))) in panels.iter().zip(panel_specs).enumerate() {
-            let mut builder = ChartBuilder::on(panel);
-            builder.margin(15);
-            if text {
-                builder
-                    .caption(caption, ("sans-serif", 16))
-                    .x_label_area_size(35)
-                    .y_label_area_size(50);
-            }
-            let mut chart = builder
+            let mut chart = crate::render::panel(panel, &caption, text)
                 .build_cartesian_2d(x_range.clone(), y_range)
                 .map_err(crate::render::plot_error)?;
             if text {

@@ -140,8 +140,8 @@ pub fn quickstart(args: &QuickstartArgs) -> anyhow::Result<()> {
     Ok(())
 }
 
-/// `dbtrain tune`: runs (or resumes) the successive-halving search of a tune config in `out`
-/// (default `runs/<name>/tune/`) and prints its report.
+/// `dbtrain tune`: runs, resumes or joins as one more worker the asynchronous successive-halving
+/// search of a tune config in `out` (default `runs/<name>/tune/`) and prints its report.
 pub fn tune(job: &JobArgs) -> anyhow::Result<()> {
     let mut config = crate::tune::TuneConfig::load(&job.config)?;
     config.seed = job.seed.unwrap_or(config.seed);
@@ -153,9 +153,10 @@ pub fn tune(job: &JobArgs) -> anyhow::Result<()> {
     let report = std::fs::read_to_string(run.out.join("report.md")).unwrap_or_default();
     println!("{report}");
     eprintln!(
-        "tune: {} trial×rung trainings now ({} results in all) in {:.1} s; best trial {} ({}); its config: {}",
+        "tune: {} trial×rung trainings now ({} results in all, {} worker process(es) so far) in {:.1} s; best trial {} ({}); its config: {}",
         run.trained,
         run.results.len(),
+        run.workers,
         run.wall_s,
         run.best,
         run.best_run.display(),

@@ -32,24 +32,6 @@ pub(super) fn write_metrics(metrics: &[Metric], path: &Path) -> anyhow::Result<(
     Ok(())
 }
 
-/// A chart builder for one panel of the training plot, with its title and axis label room when
-/// a font is available.
-fn panel<'a, 'b, DB: plotters::prelude::DrawingBackend>(
-    area: &'a plotters::prelude::DrawingArea<DB, plotters::coord::Shift>,
-    title: &str,
-    text: bool,
-) -> plotters::prelude::ChartBuilder<'a, 'b, DB> {
-    let mut chart = plotters::prelude::ChartBuilder::on(area);
-    chart.margin(15);
-    if text {
-        chart
-            .caption(title, ("sans-serif", 18))
-            .x_label_area_size(30)
-            .y_label_area_size(50);
-    }
-    chart
-}
-
 /// The loss of every length and the planner score over the epochs, as SVG.
 pub(super) fn plot(state: &State, path: &Path) -> anyhow::Result<()> {
     use plotters::prelude::*;
@@ -70,7 +52,7 @@ pub(super) fn plot(state: &State, path: &Path) -> anyhow::Result<()> {
         let (lo, hi) = losses
             .iter()
             .fold((f64::INFINITY, 0.0f64), |(a, b), &v| (a.min(v), b.max(v)));
-        let mut chart = panel(&top, "training loss (ε MSE) per length", text)
+        let mut chart = crate::render::panel(&top, "training loss (ε MSE) per length", text)
             .build_cartesian_2d(0.0..last, (lo.min(hi) * 0.9..hi.max(lo) * 1.1).log_scale())
             .map_err(crate::render::plot_error)?;
         if text {
@@ -117,7 +99,7 @@ pub(super) fn plot(state: &State, path: &Path) -> anyhow::Result<()> {
         let (slo, shi) = values.fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), v| {
             (a.min(v), b.max(v))
         });
-        let mut chart = panel(
+        let mut chart = crate::render::panel(
             &bottom,
             "planner score on the validation set (baseline dashed)",
             text,

@@ -1,16 +1,28 @@
-//! Hyperparameter search by successive halving (DESIGN.md "Tuning", paper §VI): trial configs
-//! drawn from a space, each trained for a small budget and scored by the planner on the
-//! validation set; the best 1/η go on to η times the epochs, until the last rung.
+//! Hyperparameter search by asynchronous successive halving (DESIGN.md "Tuning", paper §VI):
+//! trial configs drawn from a space, each trained for a small budget and scored by the planner on
+//! the validation set; a trial in the top 1/η of its rung goes on to η times the epochs, until the
+//! last rung (`asha`: promotions decided in a fixed order, so the outcome depends on the scores
+//! alone).
 //!
-//! Layout of `<out>/`: `config.toml` (the resolved tune config), `trials/trial_NN/` (one training
-//! run per trial, resumable on its own), `baseline.json` (the baseline's validation trials, run
-//! once and shared by every trial so that all scores are against the same baseline),
-//! `state.json` (every finished trial × rung, written atomically: what a rerun skips), and at the
-//! end `results.parquet`, `report.md` and `best.toml` (the winner's training config).
+//! Any number of workers share one study: the `jobs` threads of one process, and every further
+//! `dbtrain tune` on the same folder, on this machine or another that shares it. They coordinate
+//! through the study's journal (`journal`): each claims the next training there, under a lock.
+//!
+//! Layout of `<out>/`: `config.toml` (the resolved tune config), `study.jsonl` (the journal: every
+//! claim and finished trial × rung; what a rerun or another worker reads), `trials/trial_NN/` (one
+//! training run per trial, resumable on its own), `baseline.json` (the baseline's validation
+//! trials, run once and shared by every trial so that all scores are against the same baseline),
+//! and at the end `results.parquet`, `report.md`, `scores.svg` (each trial's score against its
+//! epochs) and `best.toml` (the winner's training config).
 
+mod asha;
 mod config;
+mod journal;
+mod plot;
 
 use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::Duration;
 
 use anyhow::Context;
 use rayon::prelude::*;
@@ -20,11 +32,16 @@ pub use config::{Space, TuneConfig};
 
 use crate::bench::Machine;
 use crate::error::InputError;
-use crate::files::{read_text, write_atomic};
+use crate::files::write_atomic;
 use crate::learn::{Diverged, TrainConfig, train};
 use crate::parquet_io::TableWriter;
 use crate::progress;
 use crate::seed::Fingerprint;
+use asha::{Finished, Ladder};
+use journal::{BEAT_S, Entry, Journal, Process, Snapshot, now};
+
+/// How often a worker with nothing to claim looks at the journal again.
+const POLL: Duration = Duration::from_millis(500);
 
 /// The score of one trial at the end of one rung.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -42,28 +59,21 @@ pub struct RungResult {
     pub wall_s: f64,
 }
 
-/// Progress of a tune.
-#[derive(Debug, Clone, Default, Serialize, Deserialize)]
-struct State {
-    fingerprint: u64,
-    /// The baseline's score against itself on the shared validation trials.
-    baseline_score: Option<f64>,
-    results: Vec<RungResult>,
-}
-
 /// What a tune produced.
 #[derive(Debug, Clone, PartialEq)]
 pub struct TuneRun {
     /// The output folder.
     pub out: PathBuf,
-    /// Every trial's score at every rung it reached.
+    /// Every trial's score at every rung it reached, by rung and trial.
     pub results: Vec<RungResult>,
     /// The winning trial.
     pub best: usize,
     /// Its run folder (trained for `max_epochs`; usable by `plan --model` and `bench`).
     pub best_run: PathBuf,
-    /// Trial × rung trainings done now (the others were done before).
+    /// Trial × rung trainings done by this process (the others were done before or elsewhere).
     pub trained: usize,
+    /// Worker processes that took part in the study so far.
+    pub workers: usize,
     /// Wall time of this run (s).
     pub wall_s: f64,
 }
@@ -72,150 +82,224 @@ fn trial_dir(out: &Path, trial: usize) -> PathBuf {
     out.join("trials").join(format!("trial_{trial:02}"))
 }
 
-/// The trials of `rung` ranked best first (failed ones last; ties: lower index first).
-fn ranked(results: &[RungResult], rung: usize) -> Vec<usize> {
-    let mut scored: Vec<&RungResult> = results.iter().filter(|r| r.rung == rung).collect();
-    let key = |r: &RungResult| r.score.unwrap_or(f64::NEG_INFINITY);
-    scored.sort_by(|a, b| key(b).total_cmp(&key(a)).then(a.trial.cmp(&b.trial)));
-    scored.iter().map(|r| r.trial).collect()
+/// The scores of the finished trainings, for the promotions.
+fn scores(snapshot: &Snapshot) -> Finished {
+    snapshot
+        .finished
+        .iter()
+        .map(|(&key, r)| (key, r.score))
+        .collect()
 }
 
-/// Runs (or resumes) the tune of `config` in `out`.
+/// What a worker does next.
+enum Next {
+    /// Train this trial × rung (claimed).
+    Train { trial: usize, rung: usize },
+    /// Nothing to claim now: the trainings under way decide what comes next.
+    Wait,
+    /// The study is done.
+    Finished,
+}
+
+/// One process's share of a study: what its workers need.
+struct Worker<'a> {
+    config: &'a TuneConfig,
+    out: &'a Path,
+    journal: &'a Journal,
+    here: &'a Process,
+    bar: &'a indicatif::ProgressBar,
+    /// Set when a worker of this process failed: the others stop after their training.
+    stop: &'a AtomicBool,
+}
+
+impl Worker<'_> {
+    /// Claims and trains one trial × rung after another until the study is done; returns the
+    /// number it trained.
+    fn work(&self) -> anyhow::Result<usize> {
+        let shared_baseline = self.out.join("baseline.json");
+        let rungs = self.config.rungs();
+        let mut trained = 0;
+        while !self.stop.load(Ordering::Relaxed) {
+            let baseline_ready = shared_baseline.exists();
+            let next = self.journal.update(|entries| {
+                let snapshot = Snapshot::replay(entries, now(), self.here);
+                let scores = scores(&snapshot);
+                let ladder = Ladder::new(self.config.trials, rungs.len(), self.config.eta, &scores);
+                let pending: Vec<(usize, usize)> = ladder
+                    .pending(&scores)
+                    .into_iter()
+                    .filter(|key| !snapshot.running.contains(key))
+                    .collect();
+                let known =
+                    (snapshot.finished.len() + snapshot.running.len() + pending.len()) as u64;
+                self.bar
+                    .set_length(self.bar.length().unwrap_or(0).max(known));
+                self.bar.set_position(snapshot.finished.len() as u64);
+                // The first training computes the baseline that every trial is scored against:
+                // it runs alone.
+                match pending.first() {
+                    Some(&(trial, rung)) if baseline_ready || snapshot.running.is_empty() => (
+                        Some(Entry::Claim {
+                            trial,
+                            rung,
+                            process: self.here.clone(),
+                            at: now(),
+                        }),
+                        Next::Train { trial, rung },
+                    ),
+                    None if snapshot.running.is_empty() => (None, Next::Finished),
+                    _ => (None, Next::Wait),
+                }
+            })?;
+            match next {
+                Next::Finished => break,
+                Next::Wait => std::thread::sleep(POLL),
+                Next::Train { trial, rung } => {
+                    let epochs = rungs[rung];
+                    match train_trial(self.config, self.out, &shared_baseline, trial, rung, epochs)
+                    {
+                        Ok(done) => {
+                            self.bar.set_message(format!(
+                                "rung {rung} ({epochs} epochs), last score {}",
+                                done.result
+                                    .score
+                                    .map_or("— (diverged)".to_string(), |s| format!("{s:.2}"))
+                            ));
+                            self.journal.append(Entry::Done {
+                                result: done.result,
+                                baseline_score: done.baseline_score,
+                            })?;
+                            self.bar.inc(1);
+                            trained += 1;
+                        }
+                        Err(e) => {
+                            self.stop.store(true, Ordering::Relaxed);
+                            self.journal.append(Entry::Release { trial, rung })?;
+                            return Err(e);
+                        }
+                    }
+                }
+            }
+        }
+        Ok(trained)
+    }
+}
+
+/// Appends this process's heartbeat to the journal every `BEAT_S` until `stop` closes, so that
+/// workers on other machines keep its claims valid.
+fn heartbeat(journal: &Journal, here: &Process, stop: std::sync::mpsc::Receiver<()>) {
+    while let Err(std::sync::mpsc::RecvTimeoutError::Timeout) =
+        stop.recv_timeout(Duration::from_secs_f64(BEAT_S))
+    {
+        let beat = Entry::Beat {
+            process: here.clone(),
+            at: now(),
+        };
+        if let Err(e) = journal.append(beat) {
+            progress::warn(format_args!("heartbeat: {e:#}"));
+        }
+    }
+}
+
+/// Runs (or resumes, or joins as one more worker) the tune of `config` in `out`.
 pub fn run(config: &TuneConfig, out: &Path, progress: bool) -> anyhow::Result<TuneRun> {
     let clock = std::time::Instant::now();
     std::fs::create_dir_all(out.join("trials"))
         .with_context(|| format!("cannot create the output folder {}", out.display()))?;
-    let state_path = out.join("state.json");
-    let state = if state_path.exists() {
-        let state: State = serde_json::from_str(&read_text(&state_path)?)
-            .with_context(|| format!("{}: unreadable progress file", state_path.display()))?;
-        if state.fingerprint != config.fingerprint() {
-            anyhow::bail!(
-                "{} holds a tune with a different config; use another name or --out, or remove it",
-                out.display()
-            );
-        }
-        state
-    } else {
-        State {
-            fingerprint: config.fingerprint(),
-            ..Default::default()
-        }
-    };
+    let journal_path = out.join("study.jsonl");
+    if out.join("state.json").exists() && !journal_path.exists() {
+        anyhow::bail!(
+            "{} holds a tune of an older dbtrain (state.json, without a study journal); remove it to tune again",
+            out.display()
+        );
+    }
+    let journal = Journal::open(&journal_path, config.fingerprint())?;
     write_atomic(&out.join("config.toml"), config.to_toml().as_bytes())?;
     let rungs = config.rungs();
-    let mut sizes = vec![config.trials];
-    for _ in 1..rungs.len() {
-        let last = sizes[sizes.len() - 1];
-        sizes.push(last.div_ceil(config.eta).max(1));
-    }
-    let bar = progress::bar(
-        sizes.iter().sum::<usize>() as u64,
-        progress,
-        "{prefix} [{bar:30}] {pos}/{len} trial×rung trainings {msg} (ETA {eta})",
-    );
-    bar.set_prefix(format!("tune {}", config.name));
-    let shared_baseline = out.join("baseline.json");
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(config.jobs)
         .build()
         .context("cannot start the trials' threads")?;
-    let state = std::sync::Mutex::new(state);
-    let mut survivors: Vec<usize> = (0..config.trials).collect();
-    let mut trained = 0;
-    for (rung, &epochs) in rungs.iter().enumerate() {
-        let pending: Vec<usize> = {
-            let state = state
-                .lock()
-                .map_err(|_| anyhow::anyhow!("a trial panicked"))?;
-            survivors
-                .iter()
-                .copied()
-                .filter(|&t| !state.results.iter().any(|r| r.rung == rung && r.trial == t))
-                .collect()
+    let jobs = if config.jobs == 1 {
+        1
+    } else {
+        pool.current_num_threads()
+    };
+    let here = Process::this();
+    let bar = progress::bar(
+        0,
+        progress,
+        "{prefix} [{bar:30}] {pos}/{len} trial×rung trainings {msg} (ETA {eta})",
+    );
+    bar.set_prefix(format!("tune {}", config.name));
+    let stop = AtomicBool::new(false);
+    let worker = Worker {
+        config,
+        out,
+        journal: &journal,
+        here: &here,
+        bar: &bar,
+        stop: &stop,
+    };
+    let trained = std::thread::scope(|scope| {
+        let (alive, beats) = std::sync::mpsc::channel::<()>();
+        scope.spawn(|| heartbeat(&journal, &here, beats));
+        let trained = if jobs == 1 {
+            worker.work()
+        } else {
+            pool.install(|| {
+                (0..jobs)
+                    .into_par_iter()
+                    .with_max_len(1)
+                    .map(|_| worker.work())
+                    .try_reduce(|| 0, |a, b| Ok(a + b))
+            })
         };
-        bar.inc((survivors.len() - pending.len()) as u64);
-        // The first training runs the baseline that every other trial copies, so it runs alone.
-        let alone = usize::from(!shared_baseline.exists()).min(pending.len());
-        let (first, rest) = pending.split_at(alone);
-        for group in [first, rest] {
-            let one = |&trial: &usize| -> anyhow::Result<()> {
-                let result = train_trial(config, out, &shared_baseline, trial, rung, epochs)?;
-                let mut state = state
-                    .lock()
-                    .map_err(|_| anyhow::anyhow!("a trial panicked"))?;
-                if let Some(score) = result.baseline_score {
-                    state.baseline_score = Some(score);
-                }
-                bar.set_message(format!(
-                    "rung {rung} ({epochs} epochs), last score {}",
-                    result
-                        .result
-                        .score
-                        .map_or("— (diverged)".to_string(), |s| format!("{s:.2}"))
-                ));
-                state.results.push(result.result);
-                write_atomic(&state_path, serde_json::to_string(&*state)?.as_bytes())?;
-                bar.inc(1);
-                Ok(())
-            };
-            if config.jobs == 1 {
-                group.iter().try_for_each(one)?;
-            } else {
-                pool.install(|| group.par_iter().try_for_each(one))?;
-            }
-            trained += group.len();
-        }
-        let state = state
-            .lock()
-            .map_err(|_| anyhow::anyhow!("a trial panicked"))?;
-        if rung + 1 < rungs.len() {
-            survivors = ranked(&state.results, rung);
-            survivors.truncate(sizes[rung + 1]);
-            survivors.sort_unstable();
-        }
-    }
+        drop(alive);
+        trained
+    })?;
     bar.finish_and_clear();
-    let mut state = state
-        .into_inner()
-        .map_err(|_| anyhow::anyhow!("a trial panicked"))?;
-    // Finished in whatever order the workers ended: list them by rung and trial.
-    state.results.sort_by_key(|r| (r.rung, r.trial));
-    let last = rungs.len() - 1;
-    let best = *ranked(&state.results, last)
+    let snapshot = journal.update(|entries| (None, Snapshot::replay(entries, now(), &here)))?;
+    let mut results: Vec<RungResult> = snapshot.finished.values().cloned().collect();
+    results.sort_by_key(|r| (r.rung, r.trial));
+    let scores = scores(&snapshot);
+    let ladder = Ladder::new(config.trials, rungs.len(), config.eta, &scores);
+    let best = ladder
+        .ranked_last(&scores)
         .first()
-        .context("no trial reached the last rung")?;
-    if state
-        .results
-        .iter()
-        .any(|r| r.rung == last && r.trial == best && r.score.is_none())
-    {
-        anyhow::bail!(
-            "every trial of the last rung diverged; lower the learning rates of {}",
-            out.join("config.toml").display()
-        );
-    }
+        .copied()
+        .filter(|&t| scores[&(t, rungs.len() - 1)].is_some())
+        .with_context(|| {
+            format!(
+                "every trial diverged before the last rung; lower the learning rates of {}",
+                out.join("config.toml").display()
+            )
+        })?;
     let mut winner = config.trial(best, config.max_epochs);
     winner.name = format!("{}_best", config.name);
     write_atomic(&out.join("best.toml"), toml::to_string(&winner)?.as_bytes())?;
-    write_results(config, &state.results, &out.join("results.parquet"))?;
+    write_results(config, &results, &out.join("results.parquet"))?;
+    let svg = plot::scores_svg(&results, config.trials, best, snapshot.baseline_score)?;
+    write_atomic(&out.join("scores.svg"), svg.as_bytes())?;
     write_atomic(
         &out.join("report.md"),
         report(
             config,
-            &state.results,
+            &results,
             best,
-            state.baseline_score,
-            &Machine::this(pool.current_num_threads()),
+            snapshot.baseline_score,
+            snapshot.workers,
+            &Machine::this(jobs),
         )
         .as_bytes(),
     )?;
     Ok(TuneRun {
         out: out.to_path_buf(),
-        results: state.results,
+        results,
         best,
         best_run: trial_dir(out, best),
         trained,
+        workers: snapshot.workers,
         wall_s: clock.elapsed().as_secs_f64(),
     })
 }
@@ -302,24 +386,26 @@ fn report(
     results: &[RungResult],
     best: usize,
     baseline: Option<f64>,
+    workers: usize,
     machine: &Machine,
 ) -> String {
     let rungs = config.rungs();
     let mut out = format!(
-        "# Tune `{}`: {} — successive halving over {} trials\n\n",
+        "# Tune `{}`: {} — asynchronous successive halving over {} trials\n\n",
         config.name, config.base.robot, config.trials
     );
     out.push_str(&format!(
-        "On {} ({} logical cores), dbtrain {}. Rungs of {:?} epochs, the best 1/{} of each rung go on. Score: the trainer's planner score on its validation set (10 × success rate − median duration ratio − median best-cost ratio against the baseline's trials, shared by every trial; the baseline scores {} against itself), the best over the trial's evaluations so far. Durations are in work units (the planner's and the networks' counted work), so a rerun on another machine ranks the trials the same unless a time limit cut a planner run short.\n\n",
+        "{workers} worker process(es) took part; this report was written on {} ({} logical cores; trainings at a time: {}), dbtrain {}. Rungs of {:?} epochs; a trial goes on to the next rung once it is in the top 1/{} of the first k trials to enter its rung and those k have finished (ASHA, decided in entry order: the outcome depends on the scores alone, not on which worker finished first). Score: the trainer's planner score on its validation set (10 × success rate − median duration ratio − median best-cost ratio against the baseline's trials, shared by every trial; the baseline scores {} against itself), the best over the trial's evaluations so far. Durations are in work units (the planner's and the networks' counted work), so a rerun on another machine ranks the trials the same unless a time limit cut a planner run short.\n\n",
         machine.cpu,
         machine.cores,
+        machine.jobs,
         env!("CARGO_PKG_VERSION"),
         rungs,
         config.eta,
         baseline.map_or("—".to_string(), |b| format!("{b:.2}"))
     ));
     out.push_str(&format!(
-        "Winner: trial {best} (`trials/trial_{best:02}/`, trained for {} epochs; its config is `best.toml`).\n\n",
+        "Winner: trial {best} (`trials/trial_{best:02}/`, trained for {} epochs; its config is `best.toml`). Each trial's score against its epochs: `scores.svg`.\n\n",
         config.max_epochs
     ));
     out.push_str("| trial | hidden | depth | learning rate | T | schedule | conditions | fractions | rel_cost weighting |");
@@ -392,30 +478,4 @@ fn write_results(
         })
         .f64("wall_s", |r| r.result.wall_s)
         .write(path)
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn ranking_is_by_score_then_index_with_diverged_trials_last() {
-        let r = |rung, trial, score| RungResult {
-            rung,
-            trial,
-            epochs: 1,
-            score,
-            wall_s: 0.0,
-        };
-        let results = [
-            r(0, 0, Some(7.0)),
-            r(0, 4, None),
-            r(0, 1, Some(8.5)),
-            r(0, 2, Some(8.5)),
-            r(0, 3, Some(-20.0)),
-            r(1, 1, Some(9.0)),
-        ];
-        assert_eq!(ranked(&results, 0), vec![1, 2, 0, 3, 4]);
-        assert_eq!(ranked(&results, 1), vec![1]);
-    }
 }
