@@ -1,6 +1,7 @@
 //! `dbtrain bench` end to end on tiny models: the paper's tables, one Parquet row per trial, a
 //! regret plot, resume after a lost part with identical results, a rerun with another seed
-//! refused without touching the folder, and clear config errors.
+//! refused without touching the folder, several runs compared (one of them unconditional), and
+//! clear config errors.
 
 mod common;
 
@@ -183,4 +184,73 @@ fn shipped_bench_configs_parse() {
                 .unwrap_or_else(|e| panic!("{e}"));
         assert!(config.trials > 0 && !config.settings().is_empty());
     }
+}
+
+#[test]
+fn a_bench_compares_runs_each_against_the_same_baseline() {
+    let dir = scratch("bench_compare");
+    let dataset_dir = dir.join("dataset");
+    let dataset = DatasetConfig::load(&repo("configs/dataset/tiny.toml")).unwrap();
+    dbtrain::dataset::run(&dataset, &dataset_dir, Shard::ALL, false).unwrap();
+    let runs: Vec<std::path::PathBuf> = [true, false]
+        .iter()
+        .map(|&conditioned| {
+            let mut training = TrainConfig::load(&repo("configs/train/tiny.toml")).unwrap();
+            training.dataset = dataset_dir.clone();
+            training.dataset_config = None;
+            training.training.epochs = 5;
+            training.evaluation.every = 5;
+            if !conditioned {
+                training.conditions.clear();
+            }
+            let run = dir.join(if conditioned { "paper" } else { "unconditional" });
+            train(&training, &run, false).unwrap();
+            run
+        })
+        .collect();
+    let text = std::fs::read_to_string(repo("configs/bench/tiny.toml"))
+        .unwrap()
+        .replace(
+            "model = \"runs/tiny\"",
+            &format!(
+                "model = {:?}\ncompare = [{:?}]",
+                runs[0].to_str().unwrap(),
+                runs[1].to_str().unwrap()
+            ),
+        )
+        .replace(
+            "canonical = [\"instances/unicycle1_v0/parallelpark_0.yaml\"]",
+            "",
+        )
+        .replace("primitives = [150]", "");
+    let config = dir.join("compare.toml");
+    std::fs::write(&config, text).unwrap();
+    let out = dir.join("out");
+    let output = dbtrain(&[
+        "bench",
+        "--config",
+        config.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    let stdout = String::from_utf8_lossy(&output.stdout);
+    assert!(
+        output.status.success(),
+        "{}",
+        String::from_utf8_lossy(&output.stderr)
+    );
+    let rows: Vec<&str> = stdout.lines().filter(|l| l.starts_with("| `")).collect();
+    assert_eq!(rows.len(), 2, "{stdout}");
+    assert!(rows[0].contains("rel_cost+rel_loc") && rows[1].contains("(none)"), "{stdout}");
+    // Each run has its own bench, and their baselines are the same trials.
+    let baseline = |folder: &str| -> Vec<String> {
+        outcomes(&out.join("runs").join(folder))
+            .into_iter()
+            .filter(|r| r.contains("\"baseline\""))
+            .collect()
+    };
+    let first = baseline("00_paper");
+    assert_eq!(first.len(), 4);
+    assert_eq!(first, baseline("01_unconditional"));
+    assert!(out.join("runs/01_unconditional/report.md").exists());
 }

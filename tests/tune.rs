@@ -156,7 +156,20 @@ fn shipped_tune_configs_load() {
     for entry in std::fs::read_dir(repo("configs/tune")).unwrap() {
         let path = entry.unwrap().path();
         let config = dbtrain::tune::TuneConfig::load(&path).unwrap_or_else(|e| panic!("{e}"));
-        assert!(config.rungs().len() >= 2, "{}", path.display());
+        let ablation = path.to_str().unwrap().ends_with("_ablation.toml");
+        if ablation {
+            // One full-length rung, and every condition set of the space trained once.
+            assert_eq!(config.rungs().len(), 1, "{}", path.display());
+            let mut sets: Vec<_> = (0..config.trials)
+                .map(|t| config.trial(t, 1).conditions)
+                .collect();
+            sets.sort_by_key(|s| format!("{s:?}"));
+            sets.dedup();
+            assert_eq!(sets.len(), config.space.conditions.len(), "{}", path.display());
+            assert_eq!(config.trials, sets.len());
+        } else {
+            assert!(config.rungs().len() >= 2, "{}", path.display());
+        }
     }
 }
 

@@ -19,6 +19,8 @@ struct RawConfig {
     name: Option<String>,
     robot: String,
     model: PathBuf,
+    #[serde(default)]
+    compare: Vec<PathBuf>,
     #[serde(default = "default_seed")]
     seed: u64,
     #[serde(default = "ten")]
@@ -144,6 +146,10 @@ pub struct BenchConfig {
     pub robot: String,
     /// The training run (`runs/<name>/`) whose models are benchmarked against the baseline.
     pub model: PathBuf,
+    /// Further runs benchmarked the same way, each against the baseline on the same instances
+    /// and seeds, and compared with `model` in one table (the conditioning ablation, tuned
+    /// against untuned models).
+    pub compare: Vec<PathBuf>,
     /// Seed of the random instances, the baseline libraries and the planner runs.
     pub seed: u64,
     /// Random instances drawn with `instance` (indices 0..instances).
@@ -175,15 +181,24 @@ impl BenchConfig {
         let file = path.display().to_string();
         let stem = path.file_stem().and_then(|s| s.to_str()).unwrap_or("bench");
         let config = BenchConfig::from_toml(&read_text(path)?, &file, stem)?;
-        if !config.model.join("config.toml").is_file() {
-            return Err(InputError::field(
-                &file,
-                "model",
-                format!(
-                    "{} is not a training run (no config.toml); train it with `dbtrain train`",
-                    config.model.display()
-                ),
-            ));
+        let runs = std::iter::once(("model".to_string(), &config.model)).chain(
+            config
+                .compare
+                .iter()
+                .enumerate()
+                .map(|(i, run)| (format!("compare[{i}]"), run)),
+        );
+        for (field, run) in runs {
+            if !run.join("config.toml").is_file() {
+                return Err(InputError::field(
+                    &file,
+                    field,
+                    format!(
+                        "{} is not a training run (no config.toml); train it with `dbtrain train`",
+                        run.display()
+                    ),
+                ));
+            }
         }
         if let Some((i, missing)) = config
             .canonical
@@ -248,6 +263,7 @@ impl BenchConfig {
             name,
             robot: raw.robot,
             model: raw.model,
+            compare: raw.compare,
             seed: raw.seed,
             instances: raw.instances,
             trials: raw.trials,
@@ -264,6 +280,19 @@ impl BenchConfig {
     /// The robot model.
     pub fn robot_model(&self) -> Arc<dyn Robot> {
         Arc::from(robot_by_name(&self.robot).expect("validated in from_toml"))
+    }
+
+    /// One plain bench per run, `model` first then each of `compare`: the same instances, seeds
+    /// and settings, so their baselines are the same trials.
+    pub fn per_run(&self) -> Vec<BenchConfig> {
+        std::iter::once(&self.model)
+            .chain(&self.compare)
+            .map(|run| BenchConfig {
+                model: run.clone(),
+                compare: Vec::new(),
+                ..self.clone()
+            })
+            .collect()
     }
 
     /// Where the bench goes by default: `<model>/bench/<name>/`.

@@ -10,6 +10,7 @@
 //! (success and best cost against wall time, per arm).
 
 mod anytime;
+mod compare;
 mod config;
 mod report;
 
@@ -21,6 +22,7 @@ use anyhow::Context;
 use serde::{Deserialize, Serialize};
 
 pub use crate::trial::{Arm, Trial};
+pub use compare::{Compared, run_all};
 pub use config::{BenchConfig, Setting, Sweep};
 pub use report::{Machine, Summary, random_instances, random_table, regrets, summarize};
 

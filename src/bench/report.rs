@@ -159,7 +159,8 @@ fn spread(s: &Option<Spread>, digits: usize) -> String {
     }
 }
 
-fn table(rows: &[&Summary], first: &str) -> String {
+/// A bench table: one row per summary, labelled in the column `first`.
+pub(super) fn table(rows: &[&Summary], first: &str) -> String {
     let mut out = format!(
         "| {first} | p_B (%) | p_M (%) | d_B (s) | d_M (s) | d_M + sampling (s) | c_best B (s) | c_best M (s) | r_d (%) | r_d + sampling (%) | r_c first (%) | r_c best (%) |\n|---|---|---|---|---|---|---|---|---|---|---|---|\n"
     );

@@ -118,6 +118,18 @@ pub fn bench(job: &JobArgs) -> anyhow::Result<()> {
     let mut config = crate::bench::BenchConfig::load(&job.config)?;
     config.seed = job.seed.unwrap_or(config.seed);
     let out = job.out.clone().unwrap_or_else(|| config.default_out());
+    if !config.compare.is_empty() {
+        let compared = crate::bench::run_all(&config, &out, true)?;
+        let table = std::fs::read_to_string(out.join("compare.md")).unwrap_or_default();
+        println!("{table}");
+        eprintln!(
+            "bench: {} runs compared, {} trials in all; wrote {}",
+            compared.len(),
+            compared.iter().map(|c| c.bench.trials.len()).sum::<usize>(),
+            out.join("compare.md").display()
+        );
+        return Ok(());
+    }
     let run = crate::bench::run(&config, &out, true)?;
     let report = std::fs::read_to_string(run.out.join("report.md")).unwrap_or_default();
     println!("{report}");

@@ -146,7 +146,8 @@ pub struct TrainConfig {
     pub dataset_config: Option<PathBuf>,
     /// Primitive lengths, one model each (each must be in the dataset).
     pub lengths: Vec<usize>,
-    /// Condition features (default: the paper's set).
+    /// Condition features (default: the paper's set; empty: unconditional models, the
+    /// conditioning ablation's "no condition").
     #[serde(default = "paper_conditions")]
     pub conditions: Vec<Condition>,
     /// Seed of every random choice.
@@ -204,9 +205,6 @@ impl TrainConfig {
         distinct.dedup();
         if distinct.len() != self.lengths.len() {
             return bad("lengths", "lists a length twice".into());
-        }
-        if self.conditions.is_empty() {
-            return bad("conditions", "must list at least one condition".into());
         }
         let m = &self.model;
         if m.hidden == 0 || m.steps == 0 || m.time_embedding == 0 || m.time_embedding % 2 == 1 {

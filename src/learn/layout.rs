@@ -41,6 +41,30 @@ pub const PAPER_CONDITIONS: [Condition; 7] = [
     Condition::Goal,
 ];
 
+impl Condition {
+    /// The name configs use for it (`rel_cost`, `start`, …).
+    pub fn name(self) -> &'static str {
+        match self {
+            Condition::RelCost => "rel_cost",
+            Condition::RelLoc => "rel_loc",
+            Condition::Width => "width",
+            Condition::Height => "height",
+            Condition::Density => "density",
+            Condition::Start => "start",
+            Condition::Goal => "goal",
+        }
+    }
+
+    /// A condition set for tables: the names joined by `+`, or `none` (unconditional models).
+    pub fn set_name(conditions: &[Condition]) -> String {
+        if conditions.is_empty() {
+            return "none".to_string();
+        }
+        let names: Vec<&str> = conditions.iter().map(|c| c.name()).collect();
+        names.join("+")
+    }
+}
+
 /// Length of the condition vector for `robot` and `conditions`.
 pub fn condition_len(robot: &dyn Robot, conditions: &[Condition]) -> usize {
     conditions
@@ -203,6 +227,18 @@ mod tests {
     use crate::robot::robot_by_name;
     use crate::seed::rng_for;
     use rand::RngExt;
+
+    #[test]
+    fn condition_names_are_the_config_names() {
+        for c in PAPER_CONDITIONS {
+            assert_eq!(serde_json::to_value(c).unwrap(), c.name());
+        }
+        assert_eq!(Condition::set_name(&[]), "none");
+        assert_eq!(
+            Condition::set_name(&[Condition::RelCost, Condition::Goal]),
+            "rel_cost+goal"
+        );
+    }
 
     #[test]
     fn any_sample_decodes_to_an_exact_canonical_primitive_within_bounds() {

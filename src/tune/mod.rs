@@ -360,22 +360,21 @@ fn train_trial(
 
 /// The searched values of a trial, for tables.
 fn describe(c: &TrainConfig) -> [String; 8] {
-    let conditions: Vec<String> = c
-        .conditions
-        .iter()
-        .map(|k| {
-            serde_json::to_value(k)
-                .map_or_else(|_| "?".into(), |v| v.as_str().unwrap_or("?").to_string())
-        })
-        .collect();
     [
         c.model.hidden.to_string(),
         c.model.depth.to_string(),
         format!("{:e}", c.training.learning_rate),
         c.model.steps.to_string(),
         format!("{:?}", c.model.schedule).to_lowercase(),
-        conditions.join("+"),
-        format!("{:?}", c.fractions()),
+        crate::learn::Condition::set_name(&c.conditions),
+        format!(
+            "[{}]",
+            c.fractions()
+                .iter()
+                .map(|p| format!("{}", (p * 1e4).round() / 1e4))
+                .collect::<Vec<_>>()
+                .join(", ")
+        ),
         c.training.rel_cost_weighting.to_string(),
     ]
 }
