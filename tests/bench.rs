@@ -203,7 +203,11 @@ fn a_bench_compares_runs_each_against_the_same_baseline() {
             if !conditioned {
                 training.conditions.clear();
             }
-            let run = dir.join(if conditioned { "paper" } else { "unconditional" });
+            let run = dir.join(if conditioned {
+                "paper"
+            } else {
+                "unconditional"
+            });
             train(&training, &run, false).unwrap();
             run
         })
@@ -241,7 +245,10 @@ fn a_bench_compares_runs_each_against_the_same_baseline() {
     );
     let rows: Vec<&str> = stdout.lines().filter(|l| l.starts_with("| `")).collect();
     assert_eq!(rows.len(), 2, "{stdout}");
-    assert!(rows[0].contains("rel_cost+rel_loc") && rows[1].contains("(none)"), "{stdout}");
+    assert!(
+        rows[0].contains("rel_cost+rel_loc") && rows[1].contains("(none)"),
+        "{stdout}"
+    );
     // Each run has its own bench, and their baselines are the same trials.
     let baseline = |folder: &str| -> Vec<String> {
         outcomes(&out.join("runs").join(folder))

@@ -165,7 +165,12 @@ fn shipped_tune_configs_load() {
                 .collect();
             sets.sort_by_key(|s| format!("{s:?}"));
             sets.dedup();
-            assert_eq!(sets.len(), config.space.conditions.len(), "{}", path.display());
+            assert_eq!(
+                sets.len(),
+                config.space.conditions.len(),
+                "{}",
+                path.display()
+            );
             assert_eq!(config.trials, sets.len());
         } else {
             assert!(config.rungs().len() >= 2, "{}", path.display());

@@ -50,7 +50,10 @@ pub fn run_all(config: &BenchConfig, out: &Path, progress: bool) -> anyhow::Resu
             bench,
         });
     }
-    write_atomic(&out.join("compare.md"), markdown(config, &compared).as_bytes())?;
+    write_atomic(
+        &out.join("compare.md"),
+        markdown(config, &compared).as_bytes(),
+    )?;
     Ok(compared)
 }
 
