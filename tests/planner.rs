@@ -72,6 +72,10 @@ fn every_canonical_problem_is_solved_with_three_seeds_within_an_iteration_budget
                 report.summary()
             );
             assert!((report.cost - first.cost).abs() < 1e-9);
+            // The iteration that found it records the search's trajectory it started from.
+            let found = outcome.iterations.last().unwrap();
+            assert_eq!(found.cost, Some(first.cost));
+            assert!(found.search_cost.is_some_and(|c| c > 0.0), "{found:?}");
         }
     }
 }
@@ -146,6 +150,7 @@ fn an_unreachable_goal_and_a_zero_time_limit_give_no_solution() {
     let outcome = run(&problem, "unicycle1_v0", &budgeted("unicycle1_v0", 2), 0);
     assert!(outcome.solutions.is_empty() && !outcome.hit_time_limit);
     assert_eq!(outcome.iterations.len(), 2);
+    assert!(outcome.iterations.iter().all(|it| it.search_cost.is_none()));
     let kink = Problem::load(&problem_path("unicycle1_v0", "kink_0")).unwrap();
     let zero = PlannerParams {
         time_limit_s: 0.0,

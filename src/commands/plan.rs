@@ -119,12 +119,13 @@ pub fn plan(args: &PlanArgs) -> anyhow::Result<bool> {
     for it in &outcome.iterations {
         let Some(cost) = it.cost else { continue };
         eprintln!(
-            "iteration {}: {} primitives, delta {:.3}: {} expansions in {:.3} s, optimizer {:.2} s -> solution, cost {cost:.1} s",
+            "iteration {}: {} primitives, delta {:.3}: {} expansions in {:.3} s (search cost {:.1} s), optimizer {:.2} s -> solution, cost {cost:.1} s",
             it.iteration,
             it.primitives,
             it.delta,
             it.search.expansions,
             it.search.time_s,
+            it.search_cost.unwrap_or(f64::NAN),
             it.optimizer_s,
         );
     }

@@ -75,6 +75,10 @@ pub struct IterationReport {
     pub optimizer_s: f64,
     /// What the iteration did: its search, optimization and check, counted.
     pub work: Work,
+    /// Cost of the δ-bounded trajectory the search handed to the optimizer (s, actions·dt), if
+    /// it found one: set beside `cost`, it shows how much of a solution's cost the optimizer
+    /// decides rather than the primitives.
+    pub search_cost: Option<f64>,
     /// Cost of the feasible solution this iteration produced, if any.
     pub cost: Option<f64>,
 }
@@ -190,9 +194,11 @@ pub fn plan_observed(
                 nn_queries: found.stats.nn_queries as u64,
                 ..Work::default()
             },
+            search_cost: None,
             cost: None,
         };
         if let Some(path) = found.solution {
+            report.search_cost = Some(path.actions.len() as f64 * robot.dt());
             on_search(SearchResult {
                 iteration,
                 delta,
