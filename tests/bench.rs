@@ -5,7 +5,7 @@
 
 mod common;
 
-use common::{dbtrain, repo, scratch};
+use common::{dbtrain, dbtrain_ok, repo, scratch};
 use dbtrain::dataset::{DatasetConfig, Shard};
 use dbtrain::learn::{TrainConfig, train};
 use polars::prelude::*;
@@ -68,13 +68,8 @@ fn bench_writes_tables_results_and_plot_and_resumes() {
         "--out",
         out.to_str().unwrap(),
     ];
-    let first = dbtrain(&args);
+    let first = dbtrain_ok(&args);
     let stdout = String::from_utf8_lossy(&first.stdout);
-    assert!(
-        first.status.success(),
-        "{}",
-        String::from_utf8_lossy(&first.stderr)
-    );
     for heading in [
         "## Random instances",
         "## Canonical instances",
@@ -230,7 +225,7 @@ fn a_bench_compares_runs_each_against_the_same_baseline() {
     let config = dir.join("compare.toml");
     std::fs::write(&config, text).unwrap();
     let out = dir.join("out");
-    let output = dbtrain(&[
+    let output = dbtrain_ok(&[
         "bench",
         "--config",
         config.to_str().unwrap(),
@@ -238,11 +233,6 @@ fn a_bench_compares_runs_each_against_the_same_baseline() {
         out.to_str().unwrap(),
     ]);
     let stdout = String::from_utf8_lossy(&output.stdout);
-    assert!(
-        output.status.success(),
-        "{}",
-        String::from_utf8_lossy(&output.stderr)
-    );
     let rows: Vec<&str> = stdout.lines().filter(|l| l.starts_with("| `")).collect();
     assert_eq!(rows.len(), 2, "{stdout}");
     assert!(

@@ -6,7 +6,7 @@ mod common;
 use std::path::Path;
 use std::time::{Duration, Instant};
 
-use common::{dbtrain, repo, scratch};
+use common::{dbtrain, dbtrain_ok, repo, scratch};
 use dbtrain::dataset::{DatasetConfig, Shard, decode_features, feature_len, read_rows, rows_file};
 use dbtrain::robot::MAX_NX;
 use polars::prelude::*;
@@ -120,18 +120,13 @@ fn the_dataset_is_valid_reproducible_and_resumable() {
     }
     child.kill().unwrap();
     child.wait().unwrap();
-    let output = dbtrain(&[
+    dbtrain_ok(&[
         "dataset",
         "--config",
         config_path.to_str().unwrap(),
         "--out",
         out,
     ]);
-    assert!(
-        output.status.success(),
-        "{}",
-        String::from_utf8_lossy(&output.stderr)
-    );
     assert!(
         files(&first, &config) == files(&resumed, &config),
         "resumed = uninterrupted"

@@ -3,7 +3,7 @@
 
 mod common;
 
-use common::{CANONICAL, SAFETY_NET_S, dbtrain, library_path, problem_path, scratch};
+use common::{CANONICAL, SAFETY_NET_S, dbtrain, dbtrain_ok, library_path, problem_path, scratch};
 use dbtrain::check::{CheckOptions, check_trajectory};
 use dbtrain::planner::{LibrarySource, PlannerParams, default_params, plan};
 use dbtrain::primitive::load_library;
@@ -171,7 +171,7 @@ fn plan_command_writes_the_anytime_list_and_refuses_bad_configs() {
         lib.to_str().unwrap(),
         out.to_str().unwrap(),
     );
-    let output = dbtrain(&[
+    dbtrain_ok(&[
         "plan",
         "--problem",
         p,
@@ -184,11 +184,6 @@ fn plan_command_writes_the_anytime_list_and_refuses_bad_configs() {
         "--out",
         out_s,
     ]);
-    assert!(
-        output.status.success(),
-        "{}",
-        String::from_utf8_lossy(&output.stderr)
-    );
     let problem = Problem::load(std::path::Path::new(p)).unwrap();
     let solution = Solution::load(&out, problem.robot.as_ref()).unwrap();
     assert!(!solution.solutions.is_empty());

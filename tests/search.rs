@@ -3,7 +3,7 @@
 
 mod common;
 
-use common::{CANONICAL, dbtrain, library_path, problem_path, scratch};
+use common::{CANONICAL, dbtrain, dbtrain_ok, library_path, problem_path, scratch};
 use dbtrain::check::{CheckOptions, check_trajectory};
 use dbtrain::primitive::{
     BvpConfig, RolloutConfig, bvp_library, load_library, rollout_library, save_library,
@@ -249,7 +249,7 @@ fn plan_search_only_writes_what_check_max_jump_accepts() {
         library_path("car1_v0"),
     );
     let out = dir.join("sol.yaml");
-    let output = dbtrain(&[
+    dbtrain_ok(&[
         "plan",
         "--problem",
         p.to_str().unwrap(),
@@ -263,11 +263,6 @@ fn plan_search_only_writes_what_check_max_jump_accepts() {
         "--out",
         out.to_str().unwrap(),
     ]);
-    assert!(
-        output.status.success(),
-        "{}",
-        String::from_utf8_lossy(&output.stderr)
-    );
     let check = |jump: &str| {
         dbtrain(&[
             "check",
@@ -306,7 +301,7 @@ fn plan_search_only_writes_what_check_max_jump_accepts() {
 fn primitives_command_writes_a_library() {
     let dir = scratch("primitives-cmd");
     let out = dir.join("u2.parquet");
-    let output = dbtrain(&[
+    dbtrain_ok(&[
         "primitives",
         "--robot",
         "unicycle2_v0",
@@ -317,11 +312,6 @@ fn primitives_command_writes_a_library() {
         "--out",
         out.to_str().unwrap(),
     ]);
-    assert!(
-        output.status.success(),
-        "{}",
-        String::from_utf8_lossy(&output.stderr)
-    );
     let robot = robot_by_name("unicycle2_v0").unwrap();
     assert_eq!(load_library(&out, robot.as_ref()).unwrap().len(), 30);
     let output = dbtrain(&[
@@ -334,7 +324,7 @@ fn primitives_command_writes_a_library() {
     assert_eq!(output.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&output.stderr).contains("rocket"));
     let bvp = dir.join("u1-bvp.parquet");
-    let output = dbtrain(&[
+    dbtrain_ok(&[
         "primitives",
         "--method",
         "bvp",
@@ -345,11 +335,6 @@ fn primitives_command_writes_a_library() {
         "--out",
         bvp.to_str().unwrap(),
     ]);
-    assert!(
-        output.status.success(),
-        "{}",
-        String::from_utf8_lossy(&output.stderr)
-    );
     let robot = robot_by_name("unicycle1_v0").unwrap();
     assert_eq!(load_library(&bvp, robot.as_ref()).unwrap().len(), 8);
     let output = dbtrain(&[

@@ -7,7 +7,7 @@ mod common;
 use std::path::Path;
 use std::process::{Command, Stdio};
 
-use common::{SAFETY_NET_S, dbtrain, repo, scratch};
+use common::{SAFETY_NET_S, dbtrain, dbtrain_ok, repo, scratch};
 use dbtrain::dataset::{DatasetConfig, Shard};
 use dbtrain::learn::{TrainConfig, checkpoint_epochs};
 
@@ -188,18 +188,13 @@ fn trials_trained_side_by_side_score_as_one_after_another() {
             let dir = scratch(&format!("tune_jobs_{jobs}"));
             let config = tiny_tune(&dir, |text| format!("jobs = {jobs}\n{text}"));
             let out = dir.join("out");
-            let run = dbtrain(&[
+            let run = dbtrain_ok(&[
                 "tune",
                 "--config",
                 config.to_str().unwrap(),
                 "--out",
                 out.to_str().unwrap(),
             ]);
-            assert!(
-                run.status.success(),
-                "{}",
-                String::from_utf8_lossy(&run.stderr)
-            );
             String::from_utf8_lossy(&run.stdout)
                 .lines()
                 .filter(|l| l.starts_with("| "))

@@ -67,6 +67,19 @@ pub fn dbtrain(args: &[&str]) -> Output {
         .expect("the dbtrain binary runs")
 }
 
+/// Runs the `dbtrain` binary with `args` and fails the test, showing its stderr, unless it
+/// succeeded.
+pub fn dbtrain_ok(args: &[&str]) -> Output {
+    let output = dbtrain(args);
+    assert!(
+        output.status.success(),
+        "dbtrain {}: {}",
+        args.join(" "),
+        String::from_utf8_lossy(&output.stderr)
+    );
+    output
+}
+
 /// A fresh scratch folder for one test.
 pub fn scratch(name: &str) -> PathBuf {
     let dir = std::env::temp_dir().join(format!("dbtrain-test-{}-{name}", std::process::id()));
