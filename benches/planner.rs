@@ -3,7 +3,8 @@
 //! first cost, the best cost at the limit, and the optimizer time. A trial without a solution
 //! counts as failed (time = limit) and is never dropped.
 //!
-//! Run with `cargo bench --bench planner` (≈ 15 min). Library: 2000 rollout primitives, seed 0
+//! Run with `cargo bench --bench planner [-- NAME...]` (≈ 15 min for all nine; a name such as
+//! `car1_v0` or `car1_v0/parallelpark_0` keeps the problems whose `robot/instance` contains it). Library: 2000 rollout primitives, seed 0
 //! (what `dbtrain plan` generates by default); planner settings: `configs/planner/<robot>.toml`.
 
 use dbtrain::planner::{LibrarySource, default_params, plan};
@@ -23,12 +24,20 @@ fn summary(v: Vec<f64>, digits: usize) -> String {
 }
 
 fn main() {
+    let filter: Vec<String> = std::env::args()
+        .skip(1)
+        .filter(|a| !a.starts_with('-'))
+        .collect();
     let seeds = 10u64;
     println!(
         "| problem | success | time to first solution (s) | first cost (s) | best cost at limit (s) | optimizer time (s) |"
     );
     println!("|---|---|---|---|---|---|");
     for (robot, instance) in common::CANONICAL {
+        let name = format!("{robot}/{instance}");
+        if !(filter.is_empty() || filter.iter().any(|f| name.contains(f.as_str()))) {
+            continue;
+        }
         let problem = Problem::load(&common::problem_path(robot, instance)).expect("problem");
         let library = baseline_library(problem.robot.as_ref(), 2000, 0, false);
         let params = default_params(robot).expect("embedded planner config");
@@ -59,7 +68,7 @@ fn main() {
             }
         }
         println!(
-            "| {robot}/{instance} | {solved}/{seeds} | {} | {} | {} | {} |",
+            "| {name} | {solved}/{seeds} | {} | {} | {} | {} |",
             summary(first_t, 2),
             summary(first_c, 1),
             summary(best_c, 1),

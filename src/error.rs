@@ -24,12 +24,13 @@ pub enum InputError {
         message: String,
     },
     /// The file cannot be read or written.
-    #[error("{path}: {source}")]
+    #[error("{path}: {reason}")]
     Io {
         /// The path concerned.
         path: PathBuf,
-        /// The underlying I/O error.
-        source: std::io::Error,
+        /// The underlying I/O error (in the message, not a separate source, so that an error
+        /// chain does not print it twice).
+        reason: std::io::Error,
     },
 }
 
@@ -72,7 +73,7 @@ impl InputError {
     pub fn io(path: &Path, source: std::io::Error) -> Self {
         InputError::Io {
             path: path.to_path_buf(),
-            source,
+            reason: source,
         }
     }
 }

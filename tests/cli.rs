@@ -245,7 +245,10 @@ fn bad_input_gets_a_clear_error_naming_file_and_field() {
         "/nonexistent/s.yaml",
     ]);
     assert_eq!(output.status.code(), Some(2));
-    assert!(stderr(&output).contains("/nonexistent/p.yaml"));
+    let text = stderr(&output);
+    assert!(text.contains("/nonexistent/p.yaml"), "{text}");
+    // The reason is said once, not once per link of the error chain.
+    assert_eq!(text.matches("os error").count(), 1, "{text}");
     // A negative --max-jump is refused.
     let (p, s) = (
         problem_path("unicycle1_v0", "kink_0"),

@@ -6,6 +6,7 @@ mod common;
 
 use common::{CANONICAL, SAFETY_NET_S, library_path, problem_path, solution_path};
 use dbtrain::check::{CheckOptions, check_trajectory};
+use dbtrain::corpus::Corpus;
 use dbtrain::primitive::load_library;
 use dbtrain::problem::{Problem, Solution};
 use dbtrain::search::{SearchParams, primitive_index, search};
@@ -161,6 +162,44 @@ fn search_results_on_canonical_problems_are_repaired() {
             assert!(ok || known_gap, "{robot}/{instance} {name}: not repaired");
         }
     }
+}
+
+/// The car's parallel parking, where the free-time phase buys the closing of the search's jumps
+/// with time: its output (on the committed corpus's parallel-parking entries) passes `check` and
+/// is a local optimum of the duration, in that optimizing it once more from itself shortens it
+/// by less than 10 % (before a lengthened result was optimized again, 7.1 s became 5.7 s).
+#[test]
+fn a_lengthened_repair_is_not_left_in_a_slow_local_optimum() {
+    let corpus = Corpus::load(&common::repo("benches/corpus/car1_v0.msgpack")).unwrap();
+    let params = trajopt_params(TrajoptMethod::default());
+    let mut checked = 0;
+    for entry in corpus
+        .entries
+        .iter()
+        .filter(|e| e.name.starts_with("parallelpark"))
+    {
+        let problem = Problem::from_yaml(&entry.problem, &entry.name).unwrap();
+        let first = optimize(&problem, &entry.states, &entry.actions, true, &params);
+        assert!(
+            feasible(&problem, &first.states, &first.actions),
+            "{}",
+            entry.name
+        );
+        let again = optimize(&problem, &first.states, &first.actions, true, &params);
+        let (k1, k2) = (first.actions.len() as f64, again.actions.len() as f64);
+        eprintln!(
+            "{}: {} search steps, {k1} steps, {k2} when optimized again",
+            entry.name,
+            entry.actions.len()
+        );
+        assert!(
+            !feasible(&problem, &again.states, &again.actions) || k2 >= 0.9 * k1,
+            "{}: {k1} steps, {k2} when optimized again",
+            entry.name
+        );
+        checked += 1;
+    }
+    assert!(checked >= 4, "{checked} parallel-parking entries");
 }
 
 /// A guess straight through an obstacle: repaired around it or reported as not converged,

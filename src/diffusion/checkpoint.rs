@@ -43,12 +43,13 @@ pub enum CheckpointError {
         path: PathBuf,
     },
     /// Reading or writing failed.
-    #[error("{}: {source}", path.display())]
+    #[error("{}: {reason}", path.display())]
     Io {
         /// The file or folder concerned.
         path: PathBuf,
-        /// The underlying I/O error.
-        source: io::Error,
+        /// The underlying I/O error (in the message, not a separate source, so that an error
+        /// chain does not print it twice).
+        reason: io::Error,
     },
     /// A file is missing, truncated or not what it should be.
     #[error("{}: corrupt checkpoint: {message}", path.display())]
@@ -414,7 +415,7 @@ fn remove_dir_if_present(dir: &Path) -> Result<(), CheckpointError> {
 fn io_error(path: &Path, source: io::Error) -> CheckpointError {
     CheckpointError::Io {
         path: path.to_path_buf(),
-        source,
+        reason: source,
     }
 }
 

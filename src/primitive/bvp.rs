@@ -128,7 +128,8 @@ fn random_bvp(robot: Arc<dyn Robot>, config: &BvpConfig, rng: &mut impl rand::Rn
 }
 
 /// Solves one boundary value problem from a straight-line guess (angles along the shorter
-/// arc, zero controls); the flattened states and actions if the result passes `check`.
+/// arc, zero controls); the flattened states and actions if the result passes `check` and keeps
+/// every state exactly within the bounds.
 fn solve_bvp(problem: &Problem, config: &BvpConfig) -> Option<(Vec<f64>, Vec<f64>)> {
     let robot = problem.robot.as_ref();
     let (start, goal) = (&problem.start, &problem.goal);
@@ -161,7 +162,10 @@ fn solve_bvp(problem: &Problem, config: &BvpConfig) -> Option<(Vec<f64>, Vec<f64
         &result.actions,
         &CheckOptions::default(),
     );
-    if !report.feasible || result.actions.is_empty() {
+    // Exactly within the bounds, as a rollout primitive must be (`check` allows 1e-2, and the
+    // optimizer meets state bounds only to its tolerance).
+    let within = |x: &Vec<f64>| robot.state_violation(x) <= 0.0;
+    if !report.feasible || result.actions.is_empty() || !result.states.iter().all(within) {
         return None;
     }
     Some((result.states.concat(), result.actions.concat()))

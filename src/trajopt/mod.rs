@@ -17,6 +17,7 @@ mod qp;
 
 use std::time::Instant;
 
+use crate::check::{CheckOptions, check_trajectory};
 use crate::problem::{Problem, SignedDistance};
 use crate::robot::{MAX_NX, MAX_PARTS, Robot, wrap_angle};
 
@@ -347,9 +348,11 @@ fn resample(t: &Trajectory) -> Trajectory {
 }
 
 /// Repairs `states`/`actions` (e.g. a db-A* result) into a trajectory from the problem's start to
-/// its goal. With `free_time`, the duration is optimized too, then resampled to dt. A guess that
-/// is empty, of the wrong dimensions or not finite gives a failed result (the start alone,
-/// `converged` false), never a panic.
+/// its goal. With `free_time`, the duration is optimized too, then resampled to dt; a result that
+/// got longer than its guess is optimized again from itself while that shortens it, and the
+/// shortest output that passes `check` is returned. A guess that is empty, of the wrong
+/// dimensions or not finite gives a failed result (the start alone, `converged` false), never a
+/// panic.
 pub fn optimize(
     problem: &Problem,
     states: &[Vec<f64>],
@@ -388,7 +391,7 @@ pub fn optimize(
     let last = x.len() - nx;
     let goal = nearest_representative(robot, &problem.goal, &x[last..]);
     x[last..].copy_from_slice(&goal);
-    let mut t = Trajectory {
+    let guess = Trajectory {
         nx,
         nu,
         x,
@@ -397,18 +400,72 @@ pub fn optimize(
     };
     let mut workspace = qp::QpWorkspace::default();
     let mut iterations = 0;
-    let mut converged = true;
-    let mut time_scale = 1.0;
+    let mut attempt = |guess: &Trajectory, params: &TrajoptParams| {
+        let repaired = repair(problem, guess, free_time, params, deadline, &mut workspace);
+        iterations += repaired.iterations;
+        Candidate::new(problem, repaired, params)
+    };
+    let mut best = attempt(&guess, params);
+    // Given room, the free-time phase may buy the closing of a jump with time (a longer step is
+    // more control authority) and settle in a slow local optimum: 2–4× the search's duration on
+    // the car's parallel parking. Such a result is optimized again from itself, where fresh
+    // multipliers let the duration's gradient act, for as long as that shortens it; the
+    // shortest output that passes `check` wins. Bounded by passes and Newton steps, not by wall
+    // time, so the result does not depend on the machine's speed (unless the call's own time
+    // limit is reached).
+    if free_time && best.repair.time_scale > LENGTHENED {
+        for _ in 0..MAX_REOPTIMIZATIONS {
+            if Instant::now() >= deadline {
+                break;
+            }
+            let (steps, time_scale) = (best.result.actions.len(), best.result.time_scale);
+            let mut again = attempt(&best.repair.trajectory, params);
+            again.result.time_scale *= time_scale;
+            best = best.or_shorter(again);
+            if best.result.actions.len() >= steps {
+                break;
+            }
+        }
+    }
+    let mut result = best.result;
+    result.iterations = iterations;
+    result.qp = workspace.stats;
+    result.qp.total_s = clock.elapsed().as_secs_f64();
+    result
+}
+
+/// One repair of a guess: with free time, a free-time phase, the result resampled to dt and a
+/// fixed-time phase; else the fixed-time phase alone.
+struct Repair {
+    trajectory: Trajectory,
+    iterations: usize,
+    converged: bool,
+    time_scale: f64,
+}
+
+/// Repairs `guess` by the chosen method (see `Repair`).
+fn repair(
+    problem: &Problem,
+    guess: &Trajectory,
+    free_time: bool,
+    params: &TrajoptParams,
+    deadline: Instant,
+    workspace: &mut qp::QpWorkspace,
+) -> Repair {
+    let robot = problem.robot.as_ref();
+    let nx = robot.nx();
     let phase = |free_time| Phase {
         problem,
         free_time,
         params,
         deadline,
     };
+    let mut t = guess.clone();
+    let (mut iterations, mut converged, mut time_scale) = (0, true, 1.0);
     if t.steps() > 0 {
         if free_time {
             t.s = params.initial_time_scale;
-            let (n, ok) = run_phase(phase(true), &mut t, &mut workspace);
+            let (n, ok) = run_phase(phase(true), &mut t, workspace);
             iterations += n;
             time_scale = t.s;
             converged &= ok;
@@ -417,15 +474,67 @@ pub fn optimize(
             let goal = nearest_representative(robot, &problem.goal, &t.x[last..]);
             t.x[last..].copy_from_slice(&goal);
         }
-        let (n, ok) = run_phase(phase(false), &mut t, &mut workspace);
+        let (n, ok) = run_phase(phase(false), &mut t, workspace);
         iterations += n;
         converged &= ok;
     }
-    let (_, max_violation) = merit(problem, &t, params);
-    let mut stats = workspace.stats;
-    stats.total_s = clock.elapsed().as_secs_f64();
-    // Controls clamped to their box: the augmented Lagrangian meets the bounds only to its
-    // tolerance, and the output (training data among others) must meet them exactly.
+    Repair {
+        trajectory: t,
+        iterations,
+        converged,
+        time_scale,
+    }
+}
+
+/// A repair, its output and whether `check` accepts that output: candidates are compared by
+/// the planner's own acceptance test.
+struct Candidate {
+    repair: Repair,
+    result: TrajoptResult,
+    feasible: bool,
+}
+
+impl Candidate {
+    fn new(problem: &Problem, repair: Repair, params: &TrajoptParams) -> Self {
+        let result = output(problem, &repair, params);
+        let report = check_trajectory(
+            problem,
+            &result.states,
+            &result.actions,
+            &CheckOptions::default(),
+        );
+        Candidate {
+            repair,
+            result,
+            feasible: report.feasible,
+        }
+    }
+
+    /// `other` if it passes `check` and is shorter (or this one fails), else this one.
+    fn or_shorter(self, other: Candidate) -> Candidate {
+        let shorter = other.result.actions.len() < self.result.actions.len();
+        if other.feasible && (shorter || !self.feasible) {
+            other
+        } else {
+            self
+        }
+    }
+}
+
+/// A free-time result this much longer than its guess (time scaling s above this) is optimized
+/// again from itself.
+const LENGTHENED: f64 = 1.1;
+/// Most re-optimizations of a lengthened result.
+const MAX_REOPTIMIZATIONS: usize = 3;
+
+/// The output of a repair: controls clamped to their box (the augmented Lagrangian meets the
+/// bounds only to its tolerance, and the output, training data among others, must meet them
+/// exactly) and rolled out from the start with the robot's `step`. The caller fills in the
+/// call's iterations and statistics.
+fn output(problem: &Problem, repair: &Repair, params: &TrajoptParams) -> TrajoptResult {
+    let robot = problem.robot.as_ref();
+    let t = &repair.trajectory;
+    let (_, max_violation) = merit(problem, t, params);
     let (u_lb, u_ub) = robot.control_bounds();
     let actions: Vec<Vec<f64>> = (0..t.steps())
         .map(|k| {
@@ -436,7 +545,7 @@ pub fn optimize(
     let mut states = Vec::with_capacity(actions.len() + 1);
     states.push(problem.start.clone());
     for u in &actions {
-        let mut next = vec![0.0; nx];
+        let mut next = vec![0.0; robot.nx()];
         robot.step(&states[states.len() - 1], u, &mut next);
         states.push(next);
     }
@@ -444,11 +553,11 @@ pub fn optimize(
     TrajoptResult {
         states,
         actions,
-        converged,
-        iterations,
+        converged: repair.converged,
+        iterations: repair.iterations,
         max_violation,
         goal_error,
-        time_scale,
-        qp: stats,
+        time_scale: repair.time_scale,
+        qp: QpStats::default(),
     }
 }
