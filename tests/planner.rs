@@ -101,6 +101,37 @@ fn the_anytime_list_improves_and_every_entry_is_feasible() {
     );
 }
 
+/// Iterations of the test below: on car1_v0/parallelpark_0 (seed 0) the first solution comes in
+/// the first or second, and every later one repairs a search result.
+const CAPPED_ITERATIONS: usize = 6;
+
+#[test]
+fn a_repair_after_the_first_solution_is_no_longer_than_the_best_so_far() {
+    // Left free, the car's free-time phase turns 3 s search results into 6–14 s repairs that can
+    // never improve on a 5.7 s solution; only a cheaper repair is of use, so none is longer than
+    // the best so far (to within the one step that resampling to dt may add).
+    let problem = Problem::load(&problem_path("car1_v0", "parallelpark_0")).unwrap();
+    let params = budgeted("car1_v0", CAPPED_ITERATIONS);
+    let outcome = run(&problem, "car1_v0", &params, 0);
+    let dt = problem.robot.dt();
+    let mut best = f64::INFINITY;
+    let mut capped = 0;
+    for it in &outcome.iterations {
+        if let Some(cost) = it.repaired_cost {
+            if best.is_finite() {
+                capped += 1;
+                assert!(
+                    cost <= best + dt + 1e-9,
+                    "iteration {}: a {cost:.1} s repair after a {best:.1} s solution",
+                    it.iteration
+                );
+            }
+            best = best.min(cost);
+        }
+    }
+    assert!(capped >= 2, "repairs after the first solution: {capped}");
+}
+
 #[test]
 fn no_solution_is_reported_after_the_time_limit() {
     // Limits around the time the first optimization ends: the optimizer checks its deadline only

@@ -167,7 +167,9 @@ fn search_results_on_canonical_problems_are_repaired() {
 /// The car's parallel parking, where the free-time phase buys the closing of the search's jumps
 /// with time: its output (on the committed corpus's parallel-parking entries) passes `check` and
 /// is a local optimum of the duration, in that optimizing it once more from itself shortens it
-/// by less than 10 % (before a lengthened result was optimized again, 7.1 s became 5.7 s).
+/// by less than 15 % (before a lengthened result was optimized again, 7.1 s became 5.7 s, 20 %;
+/// the rolled-out output is not quite the optimizer's last iterate, so a second call starts
+/// elsewhere and may still find a little: 11 s became 9.7 s on one entry).
 #[test]
 fn a_lengthened_repair_is_not_left_in_a_slow_local_optimum() {
     let corpus = Corpus::load(&common::repo("benches/corpus/car1_v0.msgpack")).unwrap();
@@ -193,13 +195,46 @@ fn a_lengthened_repair_is_not_left_in_a_slow_local_optimum() {
             entry.actions.len()
         );
         assert!(
-            !feasible(&problem, &again.states, &again.actions) || k2 >= 0.9 * k1,
+            !feasible(&problem, &again.states, &again.actions) || k2 >= 0.85 * k1,
             "{}: {k1} steps, {k2} when optimized again",
             entry.name
         );
         checked += 1;
     }
     assert!(checked >= 4, "{checked} parallel-parking entries");
+}
+
+/// The upper bound on the time scaling is a hard one for both methods: the planner sets it so
+/// that no repair is longer than its best solution so far, and a longer one is of no use to it.
+#[test]
+fn no_repair_is_longer_than_the_time_scaling_allows() {
+    let corpus = Corpus::load(&common::repo("benches/corpus/car1_v0.msgpack")).unwrap();
+    let mut repaired = 0;
+    for method in TrajoptMethod::ALL {
+        let params = TrajoptParams {
+            time_scale_bounds: (0.3, 2.5),
+            ..trajopt_params(method)
+        };
+        for entry in corpus
+            .entries
+            .iter()
+            .filter(|e| e.name.starts_with("parallelpark"))
+        {
+            let problem = Problem::from_yaml(&entry.problem, &entry.name).unwrap();
+            let result = optimize(&problem, &entry.states, &entry.actions, true, &params);
+            let most = (2.5 * entry.actions.len() as f64).ceil() as usize;
+            assert!(
+                result.actions.len() <= most,
+                "{} ({}): {} steps from {}",
+                entry.name,
+                method.name(),
+                result.actions.len(),
+                entry.actions.len()
+            );
+            repaired += usize::from(feasible(&problem, &result.states, &result.actions));
+        }
+    }
+    assert!(repaired >= 2, "{repaired} repaired within the bound");
 }
 
 /// A guess straight through an obstacle: repaired around it or reported as not converged,

@@ -117,16 +117,22 @@ pub fn plan(args: &PlanArgs) -> anyhow::Result<bool> {
     };
     let outcome = crate::planner::plan(&problem, source.as_mut(), &params, args.seed);
     for it in &outcome.iterations {
-        let Some(cost) = it.cost else { continue };
+        let search = format!(
+            "iteration {}: {} primitives, delta {:.3}: {} expansions in {:.3} s",
+            it.iteration, it.primitives, it.delta, it.search.expansions, it.search.time_s
+        );
+        let Some(search_cost) = it.search_cost else {
+            eprintln!("{search} -> no path (within the cost bound and the time left)");
+            continue;
+        };
+        let verdict = match (it.cost, it.repaired_cost) {
+            (Some(cost), _) => format!("solution, cost {cost:.1} s"),
+            (None, Some(cost)) => format!("feasible, cost {cost:.1} s, not an improvement"),
+            (None, None) => "not repaired".to_string(),
+        };
         eprintln!(
-            "iteration {}: {} primitives, delta {:.3}: {} expansions in {:.3} s (search cost {:.1} s), optimizer {:.2} s -> solution, cost {cost:.1} s",
-            it.iteration,
-            it.primitives,
-            it.delta,
-            it.search.expansions,
-            it.search.time_s,
-            it.search_cost.unwrap_or(f64::NAN),
-            it.optimizer_s,
+            "{search} (search cost {search_cost:.1} s), optimizer {:.2} s -> {verdict}",
+            it.optimizer_s
         );
     }
     eprintln!(

@@ -79,7 +79,11 @@ pub struct IterationReport {
     /// it found one: set beside `cost`, it shows how much of a solution's cost the optimizer
     /// decides rather than the primitives.
     pub search_cost: Option<f64>,
-    /// Cost of the feasible solution this iteration produced, if any.
+    /// Cost of the optimizer's output when it passed `check`, an improvement or not (None: no
+    /// path, or a repair that failed).
+    pub repaired_cost: Option<f64>,
+    /// Cost of the solution this iteration reported: a repair cheaper than every earlier one,
+    /// found within the time limit.
     pub cost: Option<f64>,
 }
 
@@ -195,6 +199,7 @@ pub fn plan_observed(
                 ..Work::default()
             },
             search_cost: None,
+            repaired_cost: None,
             cost: None,
         };
         if let Some(path) = found.solution {
@@ -206,11 +211,19 @@ pub fn plan_observed(
                 actions: &path.actions,
             });
             let left = (params.time_limit_s - clock.elapsed().as_secs_f64()).max(0.0);
-            let trajopt = TrajoptParams {
+            let mut trajopt = TrajoptParams {
                 method: params.trajopt.method,
                 time_limit_s: params.trajopt.time_limit_s.min(left),
                 ..Default::default()
             };
+            // Only a repair cheaper than the best so far is of use, so the free-time phase may
+            // not lengthen the path beyond c_max: left the room, it settles in slow local
+            // optima 2–4× the search's duration (the car's parallel parking).
+            let search_cost = path.actions.len() as f64 * robot.dt();
+            let (lowest, highest) = trajopt.time_scale_bounds;
+            let cap = (c_max / search_cost).clamp(lowest, highest);
+            trajopt.time_scale_bounds.1 = cap;
+            trajopt.initial_time_scale = trajopt.initial_time_scale.min(cap);
             let result = optimize(problem, &path.states, &path.actions, true, &trajopt);
             report.optimizer_s = result.qp.total_s;
             report.work.factored_steps = result.qp.factored_steps as u64;
@@ -224,6 +237,7 @@ pub fn plan_observed(
             // A solution finished after the limit is a failure (paper §VI): the optimizer checks
             // its deadline only between SQP iterations, so it can end a little late.
             let found_s = clock.elapsed().as_secs_f64();
+            report.repaired_cost = check.feasible.then_some(check.cost);
             if check.feasible && check.cost < c_max && found_s <= params.time_limit_s {
                 c_max = check.cost;
                 report.cost = Some(check.cost);

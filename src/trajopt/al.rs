@@ -384,8 +384,10 @@ impl Setup<'_> {
             }
         }
         if self.free_time {
+            // The upper bound is hard (`TrajoptParams::time_scale_bounds`); below the lower one
+            // its inequality pulls s back.
             let (lo, hi) = self.params.time_scale_bounds;
-            next.s = (t.s + alpha * system.rhs_border).clamp(0.5 * lo, 2.0 * hi);
+            next.s = (t.s + alpha * system.rhs_border).clamp(0.5 * lo, hi);
         }
         next
     }

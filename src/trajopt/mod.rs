@@ -76,7 +76,8 @@ pub struct TrajoptParams {
     pub collision_margin: f64,
     /// Obstacles farther than this (m) from a part are left out of the QP.
     pub collision_activation: f64,
-    /// Range of the time scaling s.
+    /// Range of the time scaling s; the upper bound is hard (no output is longer than ⌈hi·K⌉
+    /// steps for a K-step guess), so a caller can rule out repairs too long to be of use.
     pub time_scale_bounds: (f64, f64),
     /// Trust-region half width of the time scaling s, relative to the one on states and controls.
     pub time_scale_step: f64,
@@ -384,20 +385,7 @@ pub fn optimize(
             },
         };
     }
-    let mut x = unwrap(robot, states);
-    // Pin the ends: the start exactly, the goal at the representative nearest the last state.
-    let first = nearest_representative(robot, &problem.start, &x[..nx]);
-    x[..nx].copy_from_slice(&first);
-    let last = x.len() - nx;
-    let goal = nearest_representative(robot, &problem.goal, &x[last..]);
-    x[last..].copy_from_slice(&goal);
-    let guess = Trajectory {
-        nx,
-        nu,
-        x,
-        u: actions.concat(),
-        s: 1.0,
-    };
+    let guess = pinned_guess(problem, states, actions);
     let mut workspace = qp::QpWorkspace::default();
     let mut iterations = 0;
     let mut attempt = |guess: &Trajectory, params: &TrajoptParams| {
@@ -414,6 +402,10 @@ pub fn optimize(
     // time, so the result does not depend on the machine's speed (unless the call's own time
     // limit is reached).
     if free_time && best.repair.time_scale > LENGTHENED {
+        // The bound on s holds for the output: a pass may scale its own guess by up to the
+        // bound (s often grows before it shrinks), but an output longer than the original
+        // guess allowed is not taken.
+        let most = (params.time_scale_bounds.1 * actions.len() as f64 - 1e-6).ceil() as usize;
         for _ in 0..MAX_REOPTIMIZATIONS {
             if Instant::now() >= deadline {
                 break;
@@ -421,7 +413,9 @@ pub fn optimize(
             let (steps, time_scale) = (best.result.actions.len(), best.result.time_scale);
             let mut again = attempt(&best.repair.trajectory, params);
             again.result.time_scale *= time_scale;
-            best = best.or_shorter(again);
+            if again.result.actions.len() <= most {
+                best = best.or_shorter(again);
+            }
             if best.result.actions.len() >= steps {
                 break;
             }
@@ -432,6 +426,26 @@ pub fn optimize(
     result.qp = workspace.stats;
     result.qp.total_s = clock.elapsed().as_secs_f64();
     result
+}
+
+/// The optimizer's start from `states`/`actions`: angles unwrapped, the start pinned exactly and
+/// the last state moved to the goal's representative nearest it.
+fn pinned_guess(problem: &Problem, states: &[Vec<f64>], actions: &[Vec<f64>]) -> Trajectory {
+    let robot = problem.robot.as_ref();
+    let (nx, nu) = (robot.nx(), robot.nu());
+    let mut x = unwrap(robot, states);
+    let first = nearest_representative(robot, &problem.start, &x[..nx]);
+    x[..nx].copy_from_slice(&first);
+    let last = x.len() - nx;
+    let goal = nearest_representative(robot, &problem.goal, &x[last..]);
+    x[last..].copy_from_slice(&goal);
+    Trajectory {
+        nx,
+        nu,
+        x,
+        u: actions.concat(),
+        s: 1.0,
+    }
 }
 
 /// One repair of a guess: with free time, a free-time phase, the result resampled to dt and a
