@@ -6,7 +6,7 @@ mod common;
 
 use common::{CANONICAL, SAFETY_NET_S, library_path, problem_path, solution_path};
 use dbtrain::check::{CheckOptions, check_trajectory};
-use dbtrain::corpus::Corpus;
+use dbtrain::corpus::{Corpus, CorpusEntry};
 use dbtrain::primitive::load_library;
 use dbtrain::problem::{Problem, Solution};
 use dbtrain::search::{SearchParams, primitive_index, search};
@@ -164,6 +164,17 @@ fn search_results_on_canonical_problems_are_repaired() {
     }
 }
 
+/// The committed corpus's car1_v0 parallel-parking entries with their problems.
+fn car_parallel_parking() -> Vec<(Problem, CorpusEntry)> {
+    let corpus = Corpus::load(&common::repo("benches/corpus/car1_v0.msgpack")).unwrap();
+    corpus
+        .entries
+        .into_iter()
+        .filter(|e| e.name.starts_with("parallelpark"))
+        .map(|e| (Problem::from_yaml(&e.problem, &e.name).unwrap(), e))
+        .collect()
+}
+
 /// The car's parallel parking, where the free-time phase buys the closing of the search's jumps
 /// with time: its output (on the committed corpus's parallel-parking entries) passes `check` and
 /// is a local optimum of the duration, in that optimizing it once more from itself shortens it
@@ -172,15 +183,9 @@ fn search_results_on_canonical_problems_are_repaired() {
 /// elsewhere and may still find a little: 11 s became 9.7 s on one entry).
 #[test]
 fn a_lengthened_repair_is_not_left_in_a_slow_local_optimum() {
-    let corpus = Corpus::load(&common::repo("benches/corpus/car1_v0.msgpack")).unwrap();
     let params = trajopt_params(TrajoptMethod::default());
     let mut checked = 0;
-    for entry in corpus
-        .entries
-        .iter()
-        .filter(|e| e.name.starts_with("parallelpark"))
-    {
-        let problem = Problem::from_yaml(&entry.problem, &entry.name).unwrap();
+    for (problem, entry) in car_parallel_parking() {
         let first = optimize(&problem, &entry.states, &entry.actions, true, &params);
         assert!(
             feasible(&problem, &first.states, &first.actions),
@@ -208,20 +213,15 @@ fn a_lengthened_repair_is_not_left_in_a_slow_local_optimum() {
 /// that no repair is longer than its best solution so far, and a longer one is of no use to it.
 #[test]
 fn no_repair_is_longer_than_the_time_scaling_allows() {
-    let corpus = Corpus::load(&common::repo("benches/corpus/car1_v0.msgpack")).unwrap();
+    let entries = car_parallel_parking();
     let mut repaired = 0;
     for method in TrajoptMethod::ALL {
         let params = TrajoptParams {
             time_scale_bounds: (0.3, 2.5),
             ..trajopt_params(method)
         };
-        for entry in corpus
-            .entries
-            .iter()
-            .filter(|e| e.name.starts_with("parallelpark"))
-        {
-            let problem = Problem::from_yaml(&entry.problem, &entry.name).unwrap();
-            let result = optimize(&problem, &entry.states, &entry.actions, true, &params);
+        for (problem, entry) in &entries {
+            let result = optimize(problem, &entry.states, &entry.actions, true, &params);
             let most = (2.5 * entry.actions.len() as f64).ceil() as usize;
             assert!(
                 result.actions.len() <= most,
@@ -231,7 +231,7 @@ fn no_repair_is_longer_than_the_time_scaling_allows() {
                 result.actions.len(),
                 entry.actions.len()
             );
-            repaired += usize::from(feasible(&problem, &result.states, &result.actions));
+            repaired += usize::from(feasible(problem, &result.states, &result.actions));
         }
     }
     assert!(repaired >= 2, "{repaired} repaired within the bound");
