@@ -9,7 +9,6 @@ use std::time::Instant;
 
 use serde::Serialize;
 
-use crate::check::{CheckOptions, check_trajectory};
 use crate::primitive::{Primitive, PrimitiveLibrary, cut_into_pieces};
 use crate::problem::{AnytimeSolution, Problem};
 use crate::search::{SearchParams, SearchStats, primitive_index, search};
@@ -228,22 +227,18 @@ pub fn plan_observed(
             report.optimizer_s = result.qp.total_s;
             report.work.factored_steps = result.qp.factored_steps as u64;
             report.work.evaluated_steps = (result.qp.evaluated_steps + result.actions.len()) as u64;
-            let check = check_trajectory(
-                problem,
-                &result.states,
-                &result.actions,
-                &CheckOptions::default(),
-            );
+            // `optimize` ran `check` on its output (default options, as `dbtrain check`).
+            let cost = result.actions.len() as f64 * robot.dt();
             // A solution finished after the limit is a failure (paper §VI): the optimizer checks
             // its deadline only between SQP iterations, so it can end a little late.
             let found_s = clock.elapsed().as_secs_f64();
-            report.repaired_cost = check.feasible.then_some(check.cost);
-            if check.feasible && check.cost < c_max && found_s <= params.time_limit_s {
-                c_max = check.cost;
-                report.cost = Some(check.cost);
+            report.repaired_cost = result.feasible.then_some(cost);
+            if result.feasible && cost < c_max && found_s <= params.time_limit_s {
+                c_max = cost;
+                report.cost = Some(cost);
                 outcome.solutions.push(AnytimeSolution {
                     time_s: found_s,
-                    cost: check.cost,
+                    cost,
                     delta: Some(delta),
                     states: result.states.clone(),
                     actions: result.actions.clone(),
@@ -252,7 +247,7 @@ pub fn plan_observed(
             // The search succeeded: the next one asks for smaller jumps, which the optimizer finds
             // easier to repair (and, after a repair, cheaper to improve on).
             delta = (delta * params.delta_factor).max(params.delta_min);
-            if check.feasible {
+            if result.feasible {
                 extracted.extend(extract_primitives(
                     problem,
                     &result.states,

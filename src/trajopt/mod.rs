@@ -147,6 +147,9 @@ pub struct TrajoptResult {
     pub goal_error: f64,
     /// Time scaling found by the free-time phase (1 = the initial duration).
     pub time_scale: f64,
+    /// True when the output passes `check` with its default options: the planner's acceptance
+    /// test, run once here, where the candidates are compared by it.
+    pub feasible: bool,
     /// Time inside the QP solver and in total (s).
     pub qp: QpStats,
 }
@@ -379,6 +382,7 @@ pub fn optimize(
             max_violation: f64::INFINITY,
             goal_error: robot.distance(&problem.start, &problem.goal),
             time_scale: 1.0,
+            feasible: false,
             qp: QpStats {
                 total_s: clock.elapsed().as_secs_f64(),
                 ..QpStats::default()
@@ -505,29 +509,25 @@ fn repair(
 struct Candidate {
     repair: Repair,
     result: TrajoptResult,
-    feasible: bool,
 }
 
 impl Candidate {
     fn new(problem: &Problem, repair: Repair, params: &TrajoptParams) -> Self {
-        let result = output(problem, &repair, params);
-        let report = check_trajectory(
+        let mut result = output(problem, &repair, params);
+        result.feasible = check_trajectory(
             problem,
             &result.states,
             &result.actions,
             &CheckOptions::default(),
-        );
-        Candidate {
-            repair,
-            result,
-            feasible: report.feasible,
-        }
+        )
+        .feasible;
+        Candidate { repair, result }
     }
 
     /// `other` if it passes `check` and is shorter (or this one fails), else this one.
     fn or_shorter(self, other: Candidate) -> Candidate {
         let shorter = other.result.actions.len() < self.result.actions.len();
-        if other.feasible && (shorter || !self.feasible) {
+        if other.result.feasible && (shorter || !self.result.feasible) {
             other
         } else {
             self
@@ -544,7 +544,7 @@ const MAX_REOPTIMIZATIONS: usize = 3;
 /// The output of a repair: controls clamped to their box (the augmented Lagrangian meets the
 /// bounds only to its tolerance, and the output, training data among others, must meet them
 /// exactly) and rolled out from the start with the robot's `step`. The caller fills in the
-/// call's iterations and statistics.
+/// verdict of `check`, the call's iterations and statistics.
 fn output(problem: &Problem, repair: &Repair, params: &TrajoptParams) -> TrajoptResult {
     let robot = problem.robot.as_ref();
     let t = &repair.trajectory;
@@ -572,6 +572,7 @@ fn output(problem: &Problem, repair: &Repair, params: &TrajoptParams) -> Trajopt
         max_violation,
         goal_error,
         time_scale: repair.time_scale,
+        feasible: false,
         qp: QpStats::default(),
     }
 }
