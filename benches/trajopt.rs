@@ -2,7 +2,10 @@
 //! `dbtrain corpus`): every method on every entry, free final time as the planner calls it. Per
 //! robot and method: success (the output passes `check`), median and p90 time per call, median
 //! SQP iterations, the share of the time inside the QP solver, and the median cost ratio against
-//! the first method on the entries both solved. A failed call counts as failed, never dropped.
+//! the first method on the entries both solved. Then what `shorten` (which the planner runs after
+//! every feasible repair) adds: how many solved entries it shortened, the median ratio of the
+//! cost after it to the repair's, and the time per call with it. A failed call counts as failed,
+//! never dropped.
 //!
 //! Run with `cargo bench --bench trajopt [-- ROBOT... METHOD...]` (one thread, every method in
 //! the same run, so the ratios are side by side; names filter robots and methods).
@@ -12,7 +15,7 @@ use std::time::Instant;
 use dbtrain::check::{CheckOptions, check_trajectory};
 use dbtrain::corpus::Corpus;
 use dbtrain::problem::Problem;
-use dbtrain::trajopt::{TrajoptMethod, TrajoptParams, optimize};
+use dbtrain::trajopt::{TrajoptMethod, TrajoptParams, optimize, shorten};
 
 #[path = "../tests/common/mod.rs"]
 mod common;
@@ -24,6 +27,10 @@ struct Call {
     solver_s: f64,
     iterations: usize,
     cost: f64,
+    /// Time of the call to `shorten` that follows a feasible repair in the planner (s).
+    shortening_s: f64,
+    /// The cost after shortening (the repair's when nothing shorter was found; NaN if unsolved).
+    shortened_cost: f64,
 }
 
 fn quantile(v: &[f64], q: f64) -> f64 {
@@ -42,10 +49,10 @@ fn main() {
         .filter(|m| method_filter.is_empty() || method_filter.iter().any(|f| f == m.name()))
         .collect();
     println!(
-        "| robot | method | entries | success | median time (s) | p90 time (s) | median iterations | solver share | median cost ratio vs {} |",
+        "| robot | method | entries | success | median time (s) | p90 time (s) | median iterations | solver share | median cost ratio vs {} | shortened | median cost shortened / repaired | median time with shortening (s) | p90 |",
         methods[0].name()
     );
-    println!("|---|---|---|---|---|---|---|---|---|");
+    println!("|---|---|---|---|---|---|---|---|---|---|---|---|---|");
     for robot in dbtrain::robot::robot_names() {
         let path = common::repo(&format!("benches/corpus/{robot}.msgpack"));
         if !path.exists() || !(filter.is_empty() || filter.iter().any(|f| f == robot)) {
@@ -78,7 +85,19 @@ fn main() {
                         &result.actions,
                         &CheckOptions::default(),
                     );
+                    let (shortening_s, shortened_cost) = if report.feasible {
+                        let clock = Instant::now();
+                        let (shorter, _) =
+                            shorten(problem, &result.states, &result.actions, &params);
+                        let cost = shorter
+                            .map_or(report.cost, |s| s.actions.len() as f64 * problem.robot.dt());
+                        (clock.elapsed().as_secs_f64(), cost)
+                    } else {
+                        (0.0, f64::NAN)
+                    };
                     Call {
+                        shortening_s,
+                        shortened_cost,
                         solved: report.feasible,
                         time_s,
                         solver_s: result.qp.solve_s,
@@ -111,8 +130,15 @@ fn main() {
                     ratios.len()
                 )
             };
+            let shortened: Vec<f64> = calls
+                .iter()
+                .filter(|c| c.solved)
+                .map(|c| c.shortened_cost / c.cost)
+                .collect();
+            let with_shortening: Vec<f64> =
+                calls.iter().map(|c| c.time_s + c.shortening_s).collect();
             println!(
-                "| {robot} | {} | {} | {}/{} | {:.3} | {:.3} | {:.0} | {:.0} % | {ratio} |",
+                "| {robot} | {} | {} | {}/{} | {:.3} | {:.3} | {:.0} | {:.0} % | {ratio} | {}/{} | {:.3} | {:.3} | {:.3} |",
                 method.name(),
                 calls.len(),
                 calls.iter().filter(|c| c.solved).count(),
@@ -121,6 +147,11 @@ fn main() {
                 quantile(&times, 0.9),
                 quantile(&iterations, 0.5),
                 100.0 * solver / times.iter().sum::<f64>(),
+                shortened.iter().filter(|r| **r < 1.0).count(),
+                shortened.len(),
+                quantile(&shortened, 0.5),
+                quantile(&with_shortening, 0.5),
+                quantile(&with_shortening, 0.9),
             );
         }
     }

@@ -101,16 +101,17 @@ fn the_anytime_list_improves_and_every_entry_is_feasible() {
     );
 }
 
-/// Iterations of the test below: on car1_v0/parallelpark_0 (seed 0) the first solution comes in
-/// the first or second, and every later one repairs a search result.
-const CAPPED_ITERATIONS: usize = 6;
+/// Iterations of the test below: on car1_v0/bugtrap_0 (seed 0) the first solution comes in the
+/// first, and the later ones repair 20–22 s search results after an 18.8–18.9 s solution.
+const CAPPED_ITERATIONS: usize = 4;
 
 #[test]
 fn a_repair_after_the_first_solution_is_no_longer_than_the_best_so_far() {
-    // Left free, the car's free-time phase turns 3 s search results into 6–14 s repairs that can
-    // never improve on a 5.7 s solution; only a cheaper repair is of use, so none is longer than
-    // the best so far (to within the one step that resampling to dt may add).
-    let problem = Problem::load(&problem_path("car1_v0", "parallelpark_0")).unwrap();
+    // Left free, the car's free-time phase turns search results into longer repairs that can
+    // never improve on the best solution (3 s parallel-parking searches became 6–14 s repairs
+    // after a 5.7 s solution); only a cheaper repair is of use, so none is longer than the best
+    // so far (to within the one step that resampling to dt may add).
+    let problem = Problem::load(&problem_path("car1_v0", "bugtrap_0")).unwrap();
     let params = budgeted("car1_v0", CAPPED_ITERATIONS);
     let outcome = run(&problem, "car1_v0", &params, 0);
     let dt = problem.robot.dt();
@@ -126,7 +127,7 @@ fn a_repair_after_the_first_solution_is_no_longer_than_the_best_so_far() {
                     it.iteration
                 );
             }
-            best = best.min(cost);
+            best = best.min(it.shortened_cost.unwrap_or(cost));
         }
     }
     assert!(capped >= 2, "repairs after the first solution: {capped}");

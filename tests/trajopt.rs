@@ -11,7 +11,7 @@ use dbtrain::primitive::load_library;
 use dbtrain::problem::{Problem, Solution};
 use dbtrain::search::{SearchParams, primitive_index, search};
 use dbtrain::seed::rng_for;
-use dbtrain::trajopt::{TrajoptMethod, TrajoptParams, optimize};
+use dbtrain::trajopt::{TrajoptMethod, TrajoptParams, optimize, shorten};
 
 /// The default parameters of `method` with the wall-time limit as a safety net only: the
 /// optimizer's iteration budget ends every call, so the results do not depend on the machine's
@@ -209,6 +209,51 @@ fn a_lengthened_repair_is_not_left_in_a_slow_local_optimum() {
     assert!(checked >= 4, "{checked} parallel-parking entries");
 }
 
+/// A feasible repair that sits at its bound on the time scaling (the car's parallel parking) is
+/// shortened: `shorten` finds a shorter trajectory that passes `check` on several entries, and
+/// what it returns is always shorter than its input and passes `check`.
+#[test]
+fn shortening_a_repair_gives_a_shorter_feasible_trajectory() {
+    let params = trajopt_params(TrajoptMethod::default());
+    let (mut repaired, mut shortened) = (0, 0);
+    for (problem, entry) in car_parallel_parking() {
+        let first = optimize(&problem, &entry.states, &entry.actions, true, &params);
+        if !feasible(&problem, &first.states, &first.actions) {
+            continue;
+        }
+        repaired += 1;
+        let (shorter, stats) = shorten(&problem, &first.states, &first.actions, &params);
+        assert!(stats.factored_steps > 0, "{}: no attempt", entry.name);
+        if let Some(shorter) = shorter {
+            eprintln!(
+                "{}: {} steps shortened to {}",
+                entry.name,
+                first.actions.len(),
+                shorter.actions.len()
+            );
+            assert!(
+                shorter.actions.len() < first.actions.len(),
+                "{}",
+                entry.name
+            );
+            assert!(
+                feasible(&problem, &shorter.states, &shorter.actions),
+                "{}",
+                entry.name
+            );
+            shortened += 1;
+        }
+    }
+    assert!(
+        repaired >= 4,
+        "{repaired} parallel-parking entries repaired"
+    );
+    assert!(
+        shortened >= 2,
+        "{shortened} of {repaired} repairs shortened"
+    );
+}
+
 /// The upper bound on the time scaling is a hard one for both methods: the planner sets it so
 /// that no repair is longer than its best solution so far, and a longer one is of no use to it.
 #[test]
@@ -254,7 +299,8 @@ fn a_guess_through_an_obstacle_is_repaired_or_reported_failed() {
     }
 }
 
-/// An empty guess, NaN in the guess and a guess of the wrong dimension give a failed result.
+/// An empty guess, NaN in the guess and a guess of the wrong dimension give a failed result
+/// (nothing shorter, from `shorten`).
 #[test]
 fn bad_guesses_give_a_failed_result_not_a_panic() {
     let problem = Problem::load(&problem_path("unicycle1_v0", "kink_0")).unwrap();
@@ -279,9 +325,14 @@ fn bad_guesses_give_a_failed_result_not_a_panic() {
     ];
     for method in TrajoptMethod::ALL {
         for (name, states, actions) in &cases {
-            let result = optimize(&problem, states, actions, true, &trajopt_params(method));
+            let params = trajopt_params(method);
+            let result = optimize(&problem, states, actions, true, &params);
             assert!(!result.converged, "{name}");
             assert!(result.actions.is_empty() && result.states == vec![problem.start.clone()]);
+            assert!(
+                shorten(&problem, states, actions, &params).0.is_none(),
+                "{name}"
+            );
         }
     }
 }

@@ -125,9 +125,15 @@ pub fn plan(args: &PlanArgs) -> anyhow::Result<bool> {
             eprintln!("{search} -> no path (within the cost bound and the time left)");
             continue;
         };
-        let verdict = match (it.cost, it.repaired_cost) {
-            (Some(cost), _) => format!("solution, cost {cost:.1} s"),
-            (None, Some(cost)) => format!("feasible, cost {cost:.1} s, not an improvement"),
+        let shortened = match (it.repaired_cost, it.shortened_cost) {
+            (Some(repaired), Some(_)) => format!(" (repaired {repaired:.1} s, then shortened)"),
+            _ => String::new(),
+        };
+        let verdict = match (it.cost, it.shortened_cost.or(it.repaired_cost)) {
+            (Some(cost), _) => format!("solution, cost {cost:.1} s{shortened}"),
+            (None, Some(cost)) => {
+                format!("feasible, cost {cost:.1} s{shortened}, not an improvement")
+            }
             (None, None) => "not repaired".to_string(),
         };
         eprintln!(

@@ -17,7 +17,7 @@ mod params;
 mod work;
 
 use crate::seed::rng_for;
-use crate::trajopt::{TrajoptParams, optimize};
+use crate::trajopt::{TrajoptParams, TrajoptResult, optimize, shorten};
 pub use params::{
     PlannerOverrides, PlannerParams, TrajoptOverrides, TrajoptSettings, default_params,
 };
@@ -74,6 +74,9 @@ pub struct IterationReport {
     pub optimizer_s: f64,
     /// What the iteration did: its search, optimization and check, counted.
     pub work: Work,
+    /// The part of `work` done by the time the repair was reported: all of it but the
+    /// shortening that followed.
+    pub repair_work: Work,
     /// Cost of the δ-bounded trajectory the search handed to the optimizer (s, actions·dt), if
     /// it found one: set beside `cost`, it shows how much of a solution's cost the optimizer
     /// decides rather than the primitives.
@@ -81,6 +84,8 @@ pub struct IterationReport {
     /// Cost of the optimizer's output when it passed `check`, an improvement or not (None: no
     /// path, or a repair that failed).
     pub repaired_cost: Option<f64>,
+    /// Cost of the shorter trajectory that `shorten` made of the repair, if it found one.
+    pub shortened_cost: Option<f64>,
     /// Cost of the solution this iteration reported: a repair cheaper than every earlier one,
     /// found within the time limit.
     pub cost: Option<f64>,
@@ -109,11 +114,18 @@ impl PlanOutcome {
         let last = self
             .iterations
             .iter()
-            .position(|it| it.cost == Some(cost))?;
+            .position(|it| it.cost == Some(cost) || it.repaired_cost == Some(cost))?;
+        let found = &self.iterations[last];
+        // A repaired solution was reported before its shortening was tried.
+        let at_the_end = if found.repaired_cost == Some(cost) {
+            found.repair_work
+        } else {
+            found.work
+        };
         Some(
-            self.iterations[..=last]
+            self.iterations[..last]
                 .iter()
-                .fold(Work::default(), |sum, it| sum.plus(&it.work)),
+                .fold(at_the_end, |sum, it| sum.plus(&it.work)),
         )
     }
 }
@@ -197,61 +209,91 @@ pub fn plan_observed(
                 nn_queries: found.stats.nn_queries as u64,
                 ..Work::default()
             },
+            repair_work: Work::default(),
             search_cost: None,
             repaired_cost: None,
+            shortened_cost: None,
             cost: None,
         };
         if let Some(path) = found.solution {
-            report.search_cost = Some(path.actions.len() as f64 * robot.dt());
+            let dt = robot.dt();
+            report.search_cost = Some(path.actions.len() as f64 * dt);
             on_search(SearchResult {
                 iteration,
                 delta,
                 states: &path.states,
                 actions: &path.actions,
             });
-            let left = (params.time_limit_s - clock.elapsed().as_secs_f64()).max(0.0);
+            let time_left = || (params.time_limit_s - clock.elapsed().as_secs_f64()).max(0.0);
             let mut trajopt = TrajoptParams {
                 method: params.trajopt.method,
-                time_limit_s: params.trajopt.time_limit_s.min(left),
+                time_limit_s: params.trajopt.time_limit_s.min(time_left()),
                 ..Default::default()
             };
             // Only a repair cheaper than the best so far is of use, so the free-time phase may
             // not lengthen the path beyond c_max: left the room, it settles in slow local
             // optima 2–4× the search's duration (the car's parallel parking).
-            let search_cost = path.actions.len() as f64 * robot.dt();
+            let search_cost = path.actions.len() as f64 * dt;
             let (lowest, highest) = trajopt.time_scale_bounds;
             let cap = (c_max / search_cost).clamp(lowest, highest);
             trajopt.time_scale_bounds.1 = cap;
             trajopt.initial_time_scale = trajopt.initial_time_scale.min(cap);
             let result = optimize(problem, &path.states, &path.actions, true, &trajopt);
             report.optimizer_s = result.qp.total_s;
-            report.work.factored_steps = result.qp.factored_steps as u64;
-            report.work.evaluated_steps = (result.qp.evaluated_steps + result.actions.len()) as u64;
+            report.work.add_optimizer(&result.qp, result.actions.len());
             // `optimize` ran `check` on its output (default options, as `dbtrain check`).
-            let cost = result.actions.len() as f64 * robot.dt();
-            // A solution finished after the limit is a failure (paper §VI): the optimizer checks
-            // its deadline only between SQP iterations, so it can end a little late.
-            let found_s = clock.elapsed().as_secs_f64();
-            report.repaired_cost = result.feasible.then_some(cost);
-            if result.feasible && cost < c_max && found_s <= params.time_limit_s {
-                c_max = cost;
-                report.cost = Some(cost);
-                outcome.solutions.push(AnytimeSolution {
-                    time_s: found_s,
-                    cost,
-                    delta: Some(delta),
-                    states: result.states.clone(),
-                    actions: result.actions.clone(),
-                });
+            report.repaired_cost = result.feasible.then_some(result.actions.len() as f64 * dt);
+            // A repair cheaper than every earlier one, found within the time limit, is a
+            // solution. The optimizer checks its deadline only between iterations, so it can end
+            // a little late, and a solution after the limit is a failure (paper §VI).
+            let mut accept = |result: &TrajoptResult, report: &mut IterationReport| {
+                let (cost, found_s) = (
+                    result.actions.len() as f64 * dt,
+                    clock.elapsed().as_secs_f64(),
+                );
+                if cost < c_max && found_s <= params.time_limit_s {
+                    c_max = cost;
+                    report.cost = Some(cost);
+                    outcome.solutions.push(AnytimeSolution {
+                        time_s: found_s,
+                        cost,
+                        delta: Some(delta),
+                        states: result.states.clone(),
+                        actions: result.actions.clone(),
+                    });
+                }
+            };
+            report.repair_work = report.work;
+            let mut best = result.feasible.then_some(result);
+            if let Some(repaired) = &best {
+                // Reported before it is shortened, so the first solution comes no later.
+                accept(repaired, &mut report);
+            }
+            // A run that stops at its first solution delivers the repair as it is.
+            if !params.stop_after_first
+                && let Some(repaired) = &best
+            {
+                // Within the same per-call budget as the repair.
+                let budget = params.trajopt.time_limit_s - repaired.qp.total_s;
+                trajopt.time_limit_s = budget.min(time_left()).max(0.0);
+                let (shorter, stats) =
+                    shorten(problem, &repaired.states, &repaired.actions, &trajopt);
+                report.optimizer_s += stats.total_s;
+                report.work.add_optimizer(&stats, 0);
+                if let Some(shorter) = shorter {
+                    report.shortened_cost = Some(shorter.actions.len() as f64 * dt);
+                    accept(&shorter, &mut report);
+                    best = Some(shorter);
+                }
             }
             // The search succeeded: the next one asks for smaller jumps, which the optimizer finds
             // easier to repair (and, after a repair, cheaper to improve on).
             delta = (delta * params.delta_factor).max(params.delta_min);
-            if result.feasible {
+            if let Some(best) = &best {
                 extracted.extend(extract_primitives(
                     problem,
-                    &result.states,
-                    &result.actions,
+                    &best.states,
+                    &best.actions,
                     params,
                     &mut rng,
                 ));

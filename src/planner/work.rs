@@ -7,6 +7,8 @@
 
 use serde::{Deserialize, Serialize};
 
+use crate::trajopt::QpStats;
+
 /// Counts of the planner's units of work.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
 pub struct Work {
@@ -57,6 +59,12 @@ impl Work {
             evaluated_steps: self.evaluated_steps + other.evaluated_steps,
             network_macs: self.network_macs + other.network_macs,
         }
+    }
+
+    /// Adds an optimizer call's work, and that of checking `checked_steps` steps of its output.
+    pub fn add_optimizer(&mut self, stats: &QpStats, checked_steps: usize) {
+        self.factored_steps += stats.factored_steps as u64;
+        self.evaluated_steps += (stats.evaluated_steps + checked_steps) as u64;
     }
 
     /// The work as a duration (s) on the calibration machine: each count times its weight.

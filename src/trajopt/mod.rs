@@ -367,12 +367,7 @@ pub fn optimize(
     let clock = Instant::now();
     let deadline = clock + std::time::Duration::from_secs_f64(params.time_limit_s.max(0.0));
     let robot = problem.robot.as_ref();
-    let (nx, nu) = (robot.nx(), robot.nu());
-    let finite = |v: &Vec<f64>, n: usize| v.len() == n && v.iter().all(|c| c.is_finite());
-    if states.len() != actions.len() + 1
-        || !states.iter().all(|x| finite(x, nx))
-        || !actions.iter().all(|u| finite(u, nu))
-    {
+    if !valid_guess(robot, states, actions) {
         // Nothing to repair: the start alone, marked as failed.
         return TrajoptResult {
             states: vec![problem.start.clone()],
@@ -430,6 +425,71 @@ pub fn optimize(
     result.qp = workspace.stats;
     result.qp.total_s = clock.elapsed().as_secs_f64();
     result
+}
+
+/// Looks for a shorter trajectory than a feasible one (`states`/`actions`, as `optimize`
+/// returns them): a free-time repair often ends at its bound on the time scaling, since closing
+/// the jumps is easier with more time and the duration's gradient is weak against the
+/// constraints'. The trajectory is compressed in time and repaired with the time fixed, which
+/// comes out shorter or fails: a line search on the duration, from the first of `SHORTENINGS`
+/// of the steps, moving to the next after each failure. Returns the shortest result that passes
+/// `check` if one is shorter than the input, and the work done either way.
+pub fn shorten(
+    problem: &Problem,
+    states: &[Vec<f64>],
+    actions: &[Vec<f64>],
+    params: &TrajoptParams,
+) -> (Option<TrajoptResult>, QpStats) {
+    let clock = Instant::now();
+    let deadline = clock + std::time::Duration::from_secs_f64(params.time_limit_s.max(0.0));
+    let mut workspace = qp::QpWorkspace::default();
+    let mut shortest: Option<Candidate> = None;
+    let mut iterations = 0;
+    if !actions.is_empty() && valid_guess(problem.robot.as_ref(), states, actions) {
+        let attempt = TrajoptParams {
+            max_newton_steps: SHORTENING_NEWTON_STEPS,
+            max_iterations: SHORTENING_SQP_ITERATIONS,
+            ..*params
+        };
+        let mut current = pinned_guess(problem, states, actions);
+        let (mut level, mut attempts) = (0, 0);
+        while level < SHORTENINGS.len() && attempts < MAX_SHORTENING_ATTEMPTS {
+            let mut compressed = current.clone();
+            compressed.s = SHORTENINGS[level];
+            let guess = resample(&compressed);
+            if guess.steps() >= current.steps() || Instant::now() >= deadline {
+                break;
+            }
+            attempts += 1;
+            let repaired = repair(problem, &guess, false, &attempt, deadline, &mut workspace);
+            iterations += repaired.iterations;
+            let candidate = Candidate::new(problem, repaired, params);
+            workspace.stats.evaluated_steps += candidate.result.actions.len();
+            if candidate.result.feasible {
+                current = candidate.repair.trajectory.clone();
+                shortest = Some(candidate);
+            } else {
+                level += 1;
+            }
+        }
+    }
+    workspace.stats.total_s = clock.elapsed().as_secs_f64();
+    let shorter = shortest.map(|c| TrajoptResult {
+        time_scale: c.result.actions.len() as f64 / actions.len() as f64,
+        iterations,
+        qp: workspace.stats,
+        ..c.result
+    });
+    (shorter, workspace.stats)
+}
+
+/// Whether `states`/`actions` can be a guess: one more state than actions, each of the robot's
+/// dimension and finite.
+fn valid_guess(robot: &dyn Robot, states: &[Vec<f64>], actions: &[Vec<f64>]) -> bool {
+    let finite = |v: &Vec<f64>, n: usize| v.len() == n && v.iter().all(|c| c.is_finite());
+    states.len() == actions.len() + 1
+        && states.iter().all(|x| finite(x, robot.nx()))
+        && actions.iter().all(|u| finite(u, robot.nu()))
 }
 
 /// The optimizer's start from `states`/`actions`: angles unwrapped, the start pinned exactly and
@@ -540,6 +600,16 @@ impl Candidate {
 const LENGTHENED: f64 = 1.1;
 /// Most re-optimizations of a lengthened result.
 const MAX_REOPTIMIZATIONS: usize = 3;
+/// The shares of its steps that `shorten` compresses a feasible result to, in turn: the next
+/// after each failed attempt.
+const SHORTENINGS: [f64; 3] = [0.85, 0.95, 0.98];
+/// Most shortening attempts on one trajectory.
+const MAX_SHORTENING_ATTEMPTS: usize = 5;
+/// Gauss–Newton steps (augmented Lagrangian) of one shortening attempt: a compressed guess that
+/// is repairable is repaired within them on the corpus; the rest are given up.
+const SHORTENING_NEWTON_STEPS: usize = 100;
+/// The same for the SQP's iterations.
+const SHORTENING_SQP_ITERATIONS: usize = 15;
 
 /// The output of a repair: controls clamped to their box (the augmented Lagrangian meets the
 /// bounds only to its tolerance, and the output, training data among others, must meet them
