@@ -103,7 +103,7 @@ pub struct TuneConfig {
     pub max_epochs: usize,
     /// The search space.
     pub space: Space,
-    /// Trials of a rung trained at a time (0: one per core); they share that many threads. Not
+    /// Trials of a rung trained at a time (0: one per core), each on a thread of its own. Not
     /// part of the tune's identity: the scores are in work units, so the results are the same.
     #[serde(skip)]
     pub jobs: usize,

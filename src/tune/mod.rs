@@ -25,7 +25,6 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Duration;
 
 use anyhow::Context;
-use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
 pub use config::{Space, TuneConfig};
@@ -216,14 +215,9 @@ pub fn run(config: &TuneConfig, out: &Path, progress: bool) -> anyhow::Result<Tu
     let journal = Journal::open(&journal_path, config.fingerprint())?;
     write_atomic(&out.join("config.toml"), config.to_toml().as_bytes())?;
     let rungs = config.rungs();
-    let pool = rayon::ThreadPoolBuilder::new()
-        .num_threads(config.jobs)
-        .build()
-        .context("cannot start the trials' threads")?;
-    let jobs = if config.jobs == 1 {
-        1
-    } else {
-        pool.current_num_threads()
+    let jobs = match config.jobs {
+        0 => std::thread::available_parallelism().map_or(1, |n| n.get()),
+        n => n,
     };
     let here = Process::this();
     let bar = progress::bar(
@@ -244,15 +238,19 @@ pub fn run(config: &TuneConfig, out: &Path, progress: bool) -> anyhow::Result<Tu
     let trained = std::thread::scope(|scope| {
         let (alive, beats) = std::sync::mpsc::channel::<()>();
         scope.spawn(|| heartbeat(&journal, &here, beats));
+        // One plain thread per job, not a rayon pool: a worker waits (polls the journal) while
+        // other trials train, and as a rayon job it could be stolen onto the stack of a thread
+        // whose training is itself waiting inside rayon (a polars read), which then never
+        // resumes: the tune hung with two jobs on a loaded machine.
         let trained = if jobs == 1 {
             worker.work()
         } else {
-            pool.install(|| {
-                (0..jobs)
-                    .into_par_iter()
-                    .with_max_len(1)
-                    .map(|_| worker.work())
-                    .try_reduce(|| 0, |a, b| Ok(a + b))
+            let workers: Vec<_> = (0..jobs).map(|_| scope.spawn(|| worker.work())).collect();
+            workers.into_iter().try_fold(0, |sum, w| {
+                let trained = w
+                    .join()
+                    .map_err(|_| anyhow::anyhow!("a trial's thread panicked"))??;
+                anyhow::Ok(sum + trained)
             })
         };
         drop(alive);
