@@ -270,7 +270,8 @@ pub fn plan_observed(
                 accept(repaired, &mut report);
             }
             // A run that stops at its first solution delivers the repair as it is.
-            if !params.stop_after_first
+            if params.trajopt.shorten
+                && !params.stop_after_first
                 && let Some(repaired) = &best
             {
                 // Within the same per-call budget as the repair.

@@ -58,6 +58,9 @@ pub struct TrajoptSettings {
     /// hopeless repair cannot eat the whole run. The optimizer's iteration budget normally
     /// ends a call long before.
     pub time_limit_s: f64,
+    /// Shorten every feasible repair (`trajopt::shorten`) within the same budget: cheaper
+    /// solutions at up to 3× the optimizer time per feasible repair.
+    pub shorten: bool,
 }
 
 impl Default for TrajoptSettings {
@@ -65,6 +68,7 @@ impl Default for TrajoptSettings {
         TrajoptSettings {
             method: TrajoptMethod::default(),
             time_limit_s: 2.0,
+            shorten: true,
         }
     }
 }
@@ -201,6 +205,8 @@ pub struct TrajoptOverrides {
     pub method: Option<TrajoptMethod>,
     /// Wall-time budget of one optimizer call (s).
     pub time_limit_s: Option<f64>,
+    /// Shorten every feasible repair.
+    pub shorten: Option<bool>,
 }
 
 impl PlannerOverrides {
@@ -226,6 +232,7 @@ impl PlannerOverrides {
         set(self.c_max_slack, &mut p.c_max_slack);
         set(self.trajopt.method, &mut p.trajopt.method);
         set(self.trajopt.time_limit_s, &mut p.trajopt.time_limit_s);
+        set(self.trajopt.shorten, &mut p.trajopt.shorten);
         p
     }
 
