@@ -28,7 +28,7 @@ enum Command {
     /// more primitives and a smaller δ, each result repaired by trajectory optimization and
     /// checked; writes the best trajectory and every solution found (`solutions:`), exit 1 when
     /// none is found. --search-only runs one db-A* search and writes its δ-bounded trajectory.
-    Plan(commands::PlanArgs),
+    Plan(Box<commands::PlanArgs>),
     /// Check a solution against a problem: dynamics, goal, collisions, bounds. Exit 0 iff feasible,
     /// 1 if infeasible, 2 on bad input.
     Check(commands::CheckArgs),

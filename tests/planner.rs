@@ -133,6 +133,48 @@ fn a_repair_after_the_first_solution_is_no_longer_than_the_best_so_far() {
     assert!(capped >= 2, "repairs after the first solution: {capped}");
 }
 
+/// Iterations of the test below: on unicycle1_v0/kink_0 (seed 0, no shortening) the searches of
+/// iterations 1 and 4 find no path within the cost bound.
+const WIDENING_ITERATIONS: usize = 6;
+
+#[test]
+fn a_search_that_finds_no_path_makes_the_next_one_wider() {
+    // Once the library has stopped growing and δ has settled, a narrow search that found
+    // nothing would only be repeated; the next one tries more primitives per expansion, and one
+    // that found a path keeps its width.
+    let problem = Problem::load(&problem_path("unicycle1_v0", "kink_0")).unwrap();
+    let mut params = budgeted("unicycle1_v0", WIDENING_ITERATIONS);
+    params.trajopt.shorten = false;
+    let outcome = run(&problem, "unicycle1_v0", &params, 0);
+    let its = &outcome.iterations;
+    assert_eq!(its.len(), WIDENING_ITERATIONS);
+    assert_eq!(its[0].candidates, params.max_candidates);
+    let mut failed = 0;
+    for pair in its.windows(2) {
+        let grown = if pair[0].search_cost.is_none() {
+            failed += 1;
+            let wider = (pair[0].candidates as f64 * params.candidates_growth).round() as usize;
+            wider.min(pair[0].primitives)
+        } else {
+            pair[0].candidates
+        };
+        assert_eq!(pair[1].candidates, grown, "iteration {}", pair[1].iteration);
+    }
+    assert!(failed >= 1, "no search failed, so nothing was widened");
+    let before = PlannerParams {
+        candidates_growth: 1.0,
+        ..params
+    };
+    let unwidened = run(&problem, "unicycle1_v0", &before, 0);
+    assert!(
+        unwidened
+            .iterations
+            .iter()
+            .all(|it| it.candidates == params.max_candidates),
+        "candidates_growth = 1 keeps the width"
+    );
+}
+
 #[test]
 fn no_solution_is_reported_after_the_time_limit() {
     // Limits around the time the first optimization ends: the optimizer checks its deadline only

@@ -420,3 +420,48 @@ fn a_shipped_run_plans_and_trains_on_from_its_best_weights() {
         assert_eq!(checkpoint_epochs(run).unwrap().0, from + 10);
     }
 }
+
+#[test]
+fn a_resumed_run_whose_validation_set_changed_rescores_its_best_epoch() {
+    // After an upgrade that changes the planner defaults, the cached baseline no longer matches
+    // the validation set: resuming reruns the baseline and scores the kept best epoch again
+    // against it, instead of refusing to go on (or comparing later epochs with a stale score).
+    let dir = scratch("train_rescore");
+    let (_, config) = tiny_dataset_and_config(&dir);
+    let run = dir.join("run");
+    train(&config, &run, false).unwrap();
+    let untouched = dir.join("untouched");
+    copy_dir(&run, &untouched);
+    let read_json = |run: &std::path::Path, file: &str| -> serde_json::Value {
+        serde_json::from_str(&std::fs::read_to_string(run.join(file)).unwrap()).unwrap()
+    };
+    // What a changed validation set looks like: another key, and scores from the old one.
+    let mut stale = read_json(&run, "baseline.json");
+    stale["key"] = serde_json::json!(stale["key"].as_u64().unwrap() ^ 1);
+    std::fs::write(run.join("baseline.json"), stale.to_string()).unwrap();
+    let mut state = read_json(&run, "state.json");
+    state["best_score"] = serde_json::json!(100.0);
+    state["baseline_score"] = serde_json::json!(100.0);
+    std::fs::write(run.join("state.json"), state.to_string()).unwrap();
+
+    let mut longer = config.clone();
+    longer.training.epochs = config.training.epochs + 10;
+    for run in [&run, &untouched] {
+        let summary = train(&longer, run, false).unwrap();
+        assert_eq!(summary.epochs, config.training.epochs + 10);
+    }
+    // The same models on the same validation set score what they scored when trained (the
+    // score counts work, not wall time): the rescored run goes on exactly as the untouched one.
+    assert_eq!(
+        read_json(&run, "baseline.json")["key"],
+        read_json(&untouched, "baseline.json")["key"],
+        "the baseline ran again on the validation set"
+    );
+    let (rescored, reference) = (
+        read_json(&run, "state.json"),
+        read_json(&untouched, "state.json"),
+    );
+    for field in ["baseline_score", "best_score", "best_epoch"] {
+        assert_eq!(rescored[field], reference[field], "{field}");
+    }
+}

@@ -118,8 +118,13 @@ pub fn plan(args: &PlanArgs) -> anyhow::Result<bool> {
     let outcome = crate::planner::plan(&problem, source.as_mut(), &params, args.seed);
     for it in &outcome.iterations {
         let search = format!(
-            "iteration {}: {} primitives, delta {:.3}: {} expansions in {:.3} s",
-            it.iteration, it.primitives, it.delta, it.search.expansions, it.search.time_s
+            "iteration {}: {} primitives ({} tried per expansion), delta {:.3}: {} expansions in {:.3} s",
+            it.iteration,
+            it.primitives,
+            it.candidates,
+            it.delta,
+            it.search.expansions,
+            it.search.time_s
         );
         let Some(search_cost) = it.search_cost else {
             eprintln!("{search} -> no path (within the cost bound and the time left)");

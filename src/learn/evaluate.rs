@@ -123,25 +123,22 @@ pub(super) fn validation(
     })
 }
 
-/// The baseline's trials on the validation set, computed once per run and cached. A resumed run
-/// whose validation set changed (the dataset's instance parameters, the planner defaults) is an
-/// error: its best checkpoint was chosen against the old baseline.
+/// The baseline's trials on the validation set, computed once per run and cached, and whether
+/// they replace a cache made for another validation set (the dataset's instance parameters or
+/// the planner defaults changed since): a resumed run must then rescore its best epoch, which
+/// was chosen against the old baseline.
 pub(super) fn baseline_trials(
     config: &TrainConfig,
     run: &Path,
     validation: &Validation,
     robot: &dyn Robot,
-    resuming: bool,
-) -> anyhow::Result<Vec<Trial>> {
+) -> anyhow::Result<(Vec<Trial>, bool)> {
     let path = run.join("baseline.json");
+    let mut replaced = false;
     if let Ok(text) = std::fs::read_to_string(&path) {
         match serde_json::from_str::<BaselineFile>(&text) {
-            Ok(file) if file.key == validation.key => return Ok(file.trials),
-            Ok(_) if resuming => anyhow::bail!(
-                "{}: the validation set changed since this run started (the dataset's instance parameters or the planner defaults), so its scores are no longer comparable; train under another name",
-                path.display()
-            ),
-            Ok(_) => {}
+            Ok(file) if file.key == validation.key => return Ok((file.trials, false)),
+            Ok(_) => replaced = true,
             Err(e) => crate::progress::note(format_args!(
                 "{}: unreadable ({e}); running the baseline again",
                 path.display()
@@ -161,7 +158,7 @@ pub(super) fn baseline_trials(
         }),
     };
     write_atomic(&path, serde_json::to_string(&file)?.as_bytes())?;
-    Ok(file.trials)
+    Ok((file.trials, replaced))
 }
 
 /// `baseline.json`: the baseline's validation trials and the key of the validation set they

@@ -14,7 +14,7 @@ use anyhow::Context;
 use rayon::prelude::*;
 
 use super::TrainConfig;
-use super::evaluate::{baseline_trials, score, validation};
+use super::evaluate::{Validation, baseline_trials, score, validation};
 use super::layout::{row_condition, row_sample, sample_len};
 use super::metrics::{Metric, plot, write_metrics};
 use super::run::{State, check_meta, checkpoint_dir, prune_checkpoints};
@@ -25,7 +25,7 @@ use crate::files::{read_text, write_atomic};
 use crate::progress;
 use crate::robot::{Robot, robot_by_name};
 use crate::seed::{derive_seed, rng_for};
-use crate::trial::Arm;
+use crate::trial::{Arm, Trial};
 
 /// What a training run produced.
 #[derive(Debug, Clone, PartialEq)]
@@ -197,6 +197,38 @@ fn ensure_dataset(config: &TrainConfig) -> anyhow::Result<DatasetConfig> {
     Ok(dataset)
 }
 
+/// A resumed run whose validation set changed since its best epoch was scored (the planner
+/// defaults, say, after an upgrade): the baseline has been run again on it, and the best
+/// epoch's models are scored again against that, so that later epochs compete with it on the
+/// same terms. The earlier epochs' scores in the metrics stay as they were measured.
+fn rescore_best(
+    state: &mut State,
+    run: &Path,
+    validation: &Validation,
+    baseline: &[Trial],
+    robot: Arc<dyn Robot>,
+) -> anyhow::Result<()> {
+    let old_baseline = state.baseline_score;
+    state.baseline_score = score(baseline, baseline);
+    let Some(best) = state.best_epoch else {
+        return Ok(());
+    };
+    let models = ModelSet::load(run, robot)?;
+    let n0 = validation.params.primitives;
+    let trials = validation.trials(Arm::Model, |problem, seed| {
+        Box::new(models.source(problem, n0, seed))
+    });
+    let rescored = score(&trials, baseline);
+    progress::note(format_args!(
+        "{}: the validation set changed since this run's best epoch ({best}) was scored (the dataset's instance parameters or the planner defaults): the baseline ran again and scores {:.2} (was {old_baseline:.2}); epoch {best} scores {rescored:.2} against it (was {:.2}), and later epochs compete with that",
+        run.display(),
+        state.baseline_score,
+        state.best_score.unwrap_or(f64::NAN),
+    ));
+    state.best_score = Some(rescored);
+    Ok(())
+}
+
 /// Trains the run of `config` in the folder `run`, or resumes it there: after an interruption,
 /// or to train for more epochs (the only field that may change between the two).
 pub fn train(config: &TrainConfig, run: &Path, progress: bool) -> anyhow::Result<TrainSummary> {
@@ -240,8 +272,7 @@ pub fn train(config: &TrainConfig, run: &Path, progress: bool) -> anyhow::Result
     let data = load_data(config, robot.as_ref())?;
     let validation = validation(config, &dataset, robot.clone())?;
     let baseline_clock = std::time::Instant::now();
-    let baseline = baseline_trials(config, &run, &validation, robot.as_ref(), resuming)?;
-    let mut evaluation_s = baseline_clock.elapsed().as_secs_f64();
+    let (baseline, replaced) = baseline_trials(config, &run, &validation, robot.as_ref())?;
     let mut state: State = if resuming {
         serde_json::from_str(&read_text(&state_path)?)
             .with_context(|| format!("{}: unreadable progress file", state_path.display()))?
@@ -251,6 +282,12 @@ pub fn train(config: &TrainConfig, run: &Path, progress: bool) -> anyhow::Result
             ..Default::default()
         }
     };
+    if resuming && replaced {
+        rescore_best(&mut state, &run, &validation, &baseline, robot.clone())?;
+        // Committed at once: the new baseline.json would hide the change from a later resume.
+        write_atomic(&state_path, serde_json::to_string(&state)?.as_bytes())?;
+    }
+    let mut evaluation_s = baseline_clock.elapsed().as_secs_f64();
     if resuming {
         let keep: Vec<usize> = std::iter::once(state.epoch)
             .chain(state.best_epoch)

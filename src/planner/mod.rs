@@ -68,6 +68,9 @@ pub struct IterationReport {
     pub primitives: usize,
     /// δ_i.
     pub delta: f64,
+    /// Most applicable primitives the search tried per expansion (it widens after a search
+    /// that found no path: `PlannerParams::candidates_growth`).
+    pub candidates: usize,
     /// Search counters.
     pub search: SearchStats,
     /// Optimizer time (s), 0 when the search found nothing.
@@ -173,6 +176,7 @@ pub fn plan_observed(
     let mut extracted: Vec<Primitive> = Vec::new();
     let mut rng = rng_for(seed, 0);
     let (mut delta, mut c_max) = (params.delta, f64::INFINITY);
+    let mut candidates = params.max_candidates as f64;
     let mut iteration = 0;
     loop {
         let left = params.time_limit_s - clock.elapsed().as_secs_f64();
@@ -192,7 +196,7 @@ pub fn plan_observed(
             delta,
             c_max: c_max * (1.0 + params.c_max_slack),
             time_limit_s: left,
-            max_candidates: params.max_candidates,
+            max_candidates: search_width(candidates, library.len()),
             heuristic_weight: params.heuristic_weight,
             ..Default::default()
         };
@@ -201,6 +205,7 @@ pub fn plan_observed(
             iteration,
             primitives: library.len(),
             delta,
+            candidates: search_params.max_candidates,
             search: found.stats,
             optimizer_s: 0.0,
             work: Work {
@@ -215,6 +220,10 @@ pub fn plan_observed(
             shortened_cost: None,
             cost: None,
         };
+        if found.solution.is_none() {
+            // No further than the whole library (which may still grow).
+            candidates = (candidates * params.candidates_growth).min(library.len() as f64);
+        }
         if let Some(path) = found.solution {
             let dt = robot.dt();
             report.search_cost = Some(path.actions.len() as f64 * dt);
@@ -311,6 +320,12 @@ pub fn plan_observed(
     outcome.time_s = clock.elapsed().as_secs_f64();
     outcome.hit_time_limit = outcome.time_s >= params.time_limit_s;
     outcome
+}
+
+/// The search's width for `candidates` (grown by a real factor): whole, and at most every
+/// primitive of the library (`library_len`, at least 1).
+fn search_width(candidates: f64, library_len: usize) -> usize {
+    (candidates.round() as usize).clamp(1, library_len.max(1))
 }
 
 /// Cuts a feasible trajectory into canonical pieces whose states are re-rolled from their actions,

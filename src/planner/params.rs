@@ -36,6 +36,11 @@ pub struct PlannerParams {
     pub stop_after_first: bool,
     /// Most applicable primitives tried per expansion.
     pub max_candidates: usize,
+    /// After a search that finds no path, the next one tries this many times more applicable
+    /// primitives per expansion (1: never). Once the library has stopped growing and δ has
+    /// settled, repeating the same narrow search finds nothing new; a wider one finds the
+    /// cheaper paths that an anytime run is for.
+    pub candidates_growth: f64,
     /// Weight of the search heuristic (1 = A*).
     pub heuristic_weight: f64,
     /// Pieces cut from each solution for reuse: lengths in steps (inclusive).
@@ -85,6 +90,7 @@ impl Default for PlannerParams {
             max_iterations: None,
             stop_after_first: false,
             max_candidates: SearchParams::default().max_candidates,
+            candidates_growth: 2.0,
             heuristic_weight: 1.0,
             extracted_steps: (5, 20),
             c_max_slack: 0.5,
@@ -119,6 +125,9 @@ impl PlannerParams {
         }
         if self.max_candidates == 0 {
             return bad("max_candidates", "must be at least 1");
+        }
+        if !(self.candidates_growth >= 1.0 && self.candidates_growth.is_finite()) {
+            return bad("candidates_growth", "must be a number ≥ 1");
         }
         if !(self.delta_factor > 0.0 && self.delta_factor <= 1.0) {
             return bad("delta_factor", "must be in (0, 1]");
@@ -183,6 +192,10 @@ pub struct PlannerOverrides {
     /// Most applicable primitives tried per expansion.
     #[arg(long, value_name = "N")]
     pub max_candidates: Option<usize>,
+    /// After a search that finds no path, the next tries this many times more primitives per
+    /// expansion (1: never).
+    #[arg(long, value_name = "X")]
+    pub candidates_growth: Option<f64>,
     /// Weight w of the search heuristic, f = g + w·h (1 = A*).
     #[arg(long = "weight", value_name = "W")]
     pub heuristic_weight: Option<f64>,
@@ -227,6 +240,7 @@ impl PlannerOverrides {
         set(self.max_iterations.map(Some), &mut p.max_iterations);
         set(self.stop_after_first, &mut p.stop_after_first);
         set(self.max_candidates, &mut p.max_candidates);
+        set(self.candidates_growth, &mut p.candidates_growth);
         set(self.heuristic_weight, &mut p.heuristic_weight);
         set(self.extracted_steps, &mut p.extracted_steps);
         set(self.c_max_slack, &mut p.c_max_slack);
