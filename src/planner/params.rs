@@ -37,9 +37,9 @@ pub struct PlannerParams {
     /// Most applicable primitives tried per expansion.
     pub max_candidates: usize,
     /// After a search that finds no path, the next one tries this many times more applicable
-    /// primitives per expansion (1: never). Once the library has stopped growing and δ has
-    /// settled, repeating the same narrow search finds nothing new; a wider one finds the
-    /// cheaper paths that an anytime run is for.
+    /// primitives per expansion (1: never). A narrow search is fast but misses paths: on a hard
+    /// instance the first searches then fail, and once the library has stopped growing and δ
+    /// has settled the same failed search would only be repeated.
     pub candidates_growth: f64,
     /// Weight of the search heuristic (1 = A*).
     pub heuristic_weight: f64,
