@@ -296,7 +296,7 @@ impl CollisionWorld {
         // the cutoff leaves nothing to find.
         let [hx, hy] = part.half_extents;
         if self.obstacles.is_empty()
-            || self.clearance.lower_bound(part.center) - hx.hypot(hy) > cutoff
+            || self.clearance.lower_bound(part.center) - (hx * hx + hy * hy).sqrt() > cutoff
         {
             return best;
         }

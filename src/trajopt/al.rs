@@ -121,8 +121,22 @@ impl<'a> Setup<'a> {
 /// computes and stores them when evaluating a trajectory, and reuses them when assembling the
 /// step at the same trajectory, which halves the collision queries.
 enum Distances<'d> {
-    Compute(&'d mut [SignedDistance]),
+    /// Computed into the store, each part only as far as the multipliers make it matter
+    /// (`clearance_cutoff`).
+    Compute(&'d mut [SignedDistance], &'d Multipliers),
     Stored(&'d [SignedDistance]),
+}
+
+/// How far a query must look for state x_k's parts (k ≥ 1; `row` its first clearance row): a
+/// clearance row g = margin − d with multiplier ν enters the augmented Lagrangian, its gradient
+/// and its multiplier update only while ν + μ·g > 0, i.e. d < margin + ν/μ, so a part beyond
+/// that is exactly as if it met no obstacle. A fixed activation distance (the SQP's, which must
+/// see constraints before they bind) would make most queries search a window for nothing.
+fn clearance_cutoff(margin: f64, m: &Multipliers, row: usize, parts: usize) -> f64 {
+    let largest = m.inequalities[row..row + parts]
+        .iter()
+        .fold(0.0, |a: f64, &nu| a.max(nu));
+    margin + largest / m.penalty
 }
 
 /// Collects each inequality g ≤ 0 of the trajectory as (row, value, gradient entries), and the
@@ -140,7 +154,7 @@ trait Sink {
 
 impl Setup<'_> {
     /// Walks every constraint of `t` into `sink`.
-    fn constraints(&self, t: &Trajectory, sink: &mut dyn Sink, distances: Distances) {
+    fn constraints(&self, t: &Trajectory, sink: &mut impl Sink, distances: Distances) {
         let robot = self.robot;
         let Layout { nx, nu, steps } = self.layout;
         let dt = robot.dt();
@@ -214,8 +228,10 @@ impl Setup<'_> {
             }
             let parts = (k - 1) * MAX_PARTS..k * MAX_PARTS;
             let sds = match &mut distances {
-                Distances::Compute(store) => {
-                    let cutoff = self.params.collision_activation;
+                Distances::Compute(store, m) => {
+                    let first = row + 2 * MAX_NX + 2;
+                    let margin = self.params.collision_margin;
+                    let cutoff = clearance_cutoff(margin, m, first, robot.num_parts());
                     let sds = &mut store[parts];
                     self.world
                         .part_signed_distances_within(robot, x, cutoff, sds);
@@ -261,6 +277,8 @@ impl Setup<'_> {
     ) -> Evaluation {
         struct Value<'m> {
             m: &'m Multipliers,
+            /// 1 / (2μ).
+            half_inverse_penalty: f64,
             merit: f64,
             dynamics: f64,
             inequality: f64,
@@ -273,7 +291,7 @@ impl Setup<'_> {
             fn inequality(&mut self, row: usize, g: f64, _: &[(usize, f64)], _: f64) {
                 let (nu, mu) = (self.m.inequalities[row], self.m.penalty);
                 let shifted = (nu + mu * g).max(0.0);
-                self.merit += (shifted * shifted - nu * nu) / (2.0 * mu);
+                self.merit += (shifted * shifted - nu * nu) * self.half_inverse_penalty;
                 self.inequality = self.inequality.max(g);
             }
             fn wants_derivatives(&self) -> bool {
@@ -282,12 +300,13 @@ impl Setup<'_> {
         }
         let mut value = Value {
             m,
+            half_inverse_penalty: 0.5 / m.penalty,
             merit: self.objective(t),
             dynamics: 0.0,
             inequality: 0.0,
         };
         distances.resize(self.layout.steps * MAX_PARTS, SignedDistance::NONE);
-        self.constraints(t, &mut value, Distances::Compute(distances));
+        self.constraints(t, &mut value, Distances::Compute(distances, m));
         Evaluation {
             merit: value.merit,
             dynamics: value.dynamics,
@@ -549,7 +568,7 @@ mod tests {
             let (nx, nu) = (robot.nx(), robot.nu());
             let zeros = |n: usize| vec!["0"; n].join(", ");
             let text = format!(
-                "environment:\n  min: [0, 0]\n  max: [6, 6]\n  obstacles:\n    - {{type: box, center: [2.0, 1.45], size: [0.6, 0.4]}}\nrobots:\n  - {{type: {name}, start: [1, 1, {}], goal: [3, 1, {}]}}\n",
+                "environment:\n  min: [0, 0]\n  max: [6, 6]\n  obstacles:\n    - {{type: box, center: [2.0, 1.3], size: [0.6, 0.4]}}\nrobots:\n  - {{type: {name}, start: [1, 1, {}], goal: [3, 1, {}]}}\n",
                 zeros(nx - 2),
                 zeros(nx - 2)
             );
@@ -574,10 +593,7 @@ mod tests {
             for k in 0..steps {
                 t.u.extend((0..nu).map(|j| 0.3 * ((k * 3 + j) as f64).sin()));
             }
-            let params = TrajoptParams {
-                collision_activation: 10.0,
-                ..Default::default()
-            };
+            let params = TrajoptParams::default();
             let setup = Setup::new(&problem, &params, true, steps);
             let rows = setup.inequality_rows();
             let m = Multipliers {
@@ -589,6 +605,10 @@ mod tests {
             let mut distances = Vec::new();
             setup.evaluate(&t, &m, &mut distances);
             setup.assemble(&t, &m, &distances, &mut system);
+            let inside = distances
+                .iter()
+                .filter(|d| d.distance < params.collision_margin);
+            assert!(inside.count() > 0, "{name}: no clearance row is active");
             let merit = |t: &Trajectory| setup.evaluate(t, &m, &mut Vec::new()).merit;
             let h = 1e-6;
             let mut checked = 0;

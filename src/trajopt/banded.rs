@@ -12,6 +12,10 @@ pub(super) struct BorderedBand {
     band: Vec<f64>,
     border: Vec<f64>,
     corner: f64,
+    /// One column of the factor below its diagonal (`factor`'s scratch).
+    column: Vec<f64>,
+    /// 1 / L[i][i] once factored: the substitutions multiply rather than divide.
+    inverse_diagonal: Vec<f64>,
     bordered: bool,
     /// Right-hand side of the banded part, then of the border.
     pub(super) rhs: Vec<f64>,
@@ -27,6 +31,8 @@ impl BorderedBand {
             band: vec![0.0; n * (bandwidth + 1)],
             border: vec![0.0; n],
             corner: 0.0,
+            column: vec![0.0; bandwidth],
+            inverse_diagonal: vec![0.0; n],
             bordered,
             rhs: vec![0.0; n],
             rhs_border: 0.0,
@@ -74,29 +80,8 @@ impl BorderedBand {
     /// is held to |s| ≤ `border_limit` by adding to the corner just enough (a trust region on s
     /// alone: the banded unknowns still take their best step given s's).
     pub(super) fn solve(&mut self, border_limit: f64) -> bool {
-        let (n, w) = (self.n, self.bandwidth + 1);
-        // Cholesky B = L Lᵀ, L stored over B's band.
-        for i in 0..n {
-            let first = i.saturating_sub(self.bandwidth);
-            for j in first..=i {
-                // Σ_k L[i][k]·L[j][k] over the columns both rows hold, k = first..j: row r
-                // keeps L[r][k] at offset r − k, so both run backwards from offset (· − first).
-                let (row_i, row_j) = (&self.band[i * w..], &self.band[j * w..]);
-                let dot: f64 = row_i[i - j + 1..=i - first]
-                    .iter()
-                    .zip(&row_j[1..=j - first])
-                    .map(|(a, b)| a * b)
-                    .sum();
-                let sum = self.band[i * w + (i - j)] - dot;
-                if i == j {
-                    if !(sum > 0.0 && sum.is_finite()) {
-                        return false;
-                    }
-                    self.band[i * w] = sum.sqrt();
-                } else {
-                    self.band[i * w + (i - j)] = sum / self.band[j * w];
-                }
-            }
+        if !self.factor() {
+            return false;
         }
         let mut y = std::mem::take(&mut self.rhs);
         self.substitute(&mut y);
@@ -121,19 +106,66 @@ impl BorderedBand {
         true
     }
 
-    /// Solves L Lᵀ v = v in place with the factor in `band`.
+    /// Cholesky B = L Lᵀ in place, L stored over B's band; false when B is not numerically
+    /// positive definite. Column by column (right-looking): each column's entries below the
+    /// diagonal update the triangle after it with independent multiply-adds, rather than each
+    /// entry waiting on a dot product of its own.
+    fn factor(&mut self) -> bool {
+        let (n, bandwidth, w) = (self.n, self.bandwidth, self.bandwidth + 1);
+        let column = &mut self.column;
+        for k in 0..n {
+            let pivot = self.band[k * w];
+            if !(pivot > 0.0 && pivot.is_finite()) {
+                return false;
+            }
+            let diagonal = pivot.sqrt();
+            self.band[k * w] = diagonal;
+            let inverse = 1.0 / diagonal;
+            self.inverse_diagonal[k] = inverse;
+            let below = bandwidth.min(n - 1 - k);
+            // L[k+t][k] (row k+t keeps it at offset t), t = 1..=below, into `column`.
+            for t in 1..=below {
+                let entry = &mut self.band[(k + t) * w + t];
+                *entry *= inverse;
+                column[t - 1] = *entry;
+            }
+            // B[k+t][k+r] −= L[k+t][k]·L[k+r][k] for 1 ≤ r ≤ t: row k+t's offsets t − r.
+            for t in 1..=below {
+                let (row, factor) = ((k + t) * w, column[t - 1]);
+                for (entry, l) in self.band[row..row + t]
+                    .iter_mut()
+                    .zip(column[..t].iter().rev())
+                {
+                    *entry -= factor * l;
+                }
+            }
+        }
+        true
+    }
+
+    /// Solves L Lᵀ v = v in place with the factor in `band`: forward by rows of L, backward by
+    /// its rows too (each solved unknown updates the ones before it), so both walk the band
+    /// contiguously.
     fn substitute(&self, v: &mut [f64]) {
         let (n, w) = (self.n, self.bandwidth + 1);
         for i in 0..n {
             let first = i.saturating_sub(self.bandwidth);
-            let known: f64 = (first..i).map(|k| self.band[i * w + (i - k)] * v[k]).sum();
-            v[i] = (v[i] - known) / self.band[i * w];
+            let row = &self.band[i * w + 1..=i * w + (i - first)];
+            let known: f64 = row
+                .iter()
+                .zip(v[first..i].iter().rev())
+                .map(|(l, x)| l * x)
+                .sum();
+            v[i] = (v[i] - known) * self.inverse_diagonal[i];
         }
         for i in (0..n).rev() {
-            let known: f64 = (i + 1..n.min(i + w))
-                .map(|k| self.band[k * w + (k - i)] * v[k])
-                .sum();
-            v[i] = (v[i] - known) / self.band[i * w];
+            let vi = v[i] * self.inverse_diagonal[i];
+            v[i] = vi;
+            let first = i.saturating_sub(self.bandwidth);
+            let row = &self.band[i * w + 1..=i * w + (i - first)];
+            for (x, l) in v[first..i].iter_mut().rev().zip(row) {
+                *x -= l * vi;
+            }
         }
     }
 }

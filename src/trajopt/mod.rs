@@ -74,7 +74,8 @@ pub struct TrajoptParams {
     pub control_weight: f64,
     /// Clearance (m) the optimizer asks of every footprint part.
     pub collision_margin: f64,
-    /// Obstacles farther than this (m) from a part are left out of the QP.
+    /// Obstacles farther than this (m) from a part are left out of the SQP's QP (the augmented
+    /// Lagrangian needs no such distance: its multipliers say how far a clearance matters).
     pub collision_activation: f64,
     /// Range of the time scaling s; the upper bound is hard (no output is longer than ⌈hi·K⌉
     /// steps for a K-step guess), so a caller can rule out repairs too long to be of use.
