@@ -229,6 +229,28 @@ fn tiny_training_checkpoints_resumes_and_feeds_the_planner() {
     let stderr = String::from_utf8_lossy(&output.stderr);
     assert_eq!(output.status.code(), Some(2), "{stderr}");
     assert!(stderr.contains("--sampling-steps"), "{stderr}");
+    // Fewer samples before the loop than the run's config asks for; 0 is a clear error.
+    let sampled = |output: &std::process::Output| -> usize {
+        let stderr = String::from_utf8_lossy(&output.stderr);
+        let words: Vec<&str> = stderr.split_whitespace().collect();
+        let at = words
+            .iter()
+            .position(|w| *w == "sampled")
+            .expect("a sampling line");
+        words[at + 1].parse().expect("a count")
+    };
+    let run_default = plan_with_model(&["--max-iterations", "1"]);
+    let output = plan_with_model(&["--max-iterations", "1", "--cache-factor", "1"]);
+    assert!(matches!(output.status.code(), Some(0 | 1)));
+    assert!(
+        sampled(&output) < sampled(&run_default),
+        "{}",
+        String::from_utf8_lossy(&output.stderr)
+    );
+    let output = plan_with_model(&["--max-iterations", "1", "--cache-factor", "0"]);
+    let stderr = String::from_utf8_lossy(&output.stderr);
+    assert_eq!(output.status.code(), Some(2), "{stderr}");
+    assert!(stderr.contains("--cache-factor"), "{stderr}");
 }
 
 fn copy_dir(from: &std::path::Path, to: &std::path::Path) {

@@ -34,6 +34,7 @@ struct RawConfig {
     #[serde(default)]
     jobs: usize,
     sampling_steps: Option<usize>,
+    cache_factor: Option<usize>,
     #[serde(default)]
     planner: PlannerOverrides,
     #[serde(default)]
@@ -166,6 +167,9 @@ pub struct BenchConfig {
     /// Network evaluations per model sample, overriding the run's `[sampling] steps` (None: the
     /// run's choice).
     pub sampling_steps: Option<usize>,
+    /// Primitives the models sample before the loop, as a multiple of n₀, overriding the run's
+    /// `[sampling] cache_factor` (None: the run's choice).
+    pub cache_factor: Option<usize>,
     /// The planner's settings.
     pub planner: PlannerParams,
     /// How the random instances are drawn.
@@ -239,6 +243,9 @@ impl BenchConfig {
         if raw.sampling_steps.is_some_and(|s| s < 2) {
             return bad("sampling_steps", "must be at least 2".into());
         }
+        if raw.cache_factor == Some(0) {
+            return bad("cache_factor", "must be at least 1".into());
+        }
         let name = raw.name.clone().unwrap_or_else(|| stem.to_string());
         check_name(file, &name)?;
         let planner = raw.planner.resolve(&raw.robot, file)?;
@@ -271,6 +278,7 @@ impl BenchConfig {
             library_size: raw.library_size,
             jobs: raw.jobs,
             sampling_steps: raw.sampling_steps,
+            cache_factor: raw.cache_factor,
             planner,
             instance: raw.instance,
             sweep: raw.sweep,
@@ -362,10 +370,12 @@ mod tests {
         let a = parse("robot = 'car1_v0'\nmodel = 'm'\njobs = 1\n").unwrap();
         let b = parse("robot = 'car1_v0'\nmodel = 'm'\njobs = 4\n").unwrap();
         let c = parse("robot = 'car1_v0'\nmodel = 'm'\njobs = 1\ntrials = 3\n").unwrap();
+        let d = parse("robot = 'car1_v0'\nmodel = 'm'\njobs = 1\ncache_factor = 2\n").unwrap();
         let a_again = parse("jobs = 1\nmodel = 'm'\nrobot = 'car1_v0'\n").unwrap();
         assert_eq!(a.fingerprint(), a_again.fingerprint());
         assert_ne!(a.fingerprint(), b.fingerprint());
         assert_ne!(a.fingerprint(), c.fingerprint());
+        assert_ne!(a.fingerprint(), d.fingerprint());
     }
 
     #[test]
@@ -398,6 +408,10 @@ mod tests {
                 "time_limit_s",
             ),
             ("robot = 'car1_v0'\nmodel = 'm'\nname = 'a/b'\n", "name"),
+            (
+                "robot = 'car1_v0'\nmodel = 'm'\ncache_factor = 0\n",
+                "cache_factor",
+            ),
             ("robot = 'car1_v0'\n", "model"),
         ] {
             let message = parse(text).unwrap_err().to_string();

@@ -259,11 +259,14 @@ pub fn run(config: &BenchConfig, out: &Path, progress: bool) -> anyhow::Result<B
             &pending,
             &bar,
             || {
-                let models = ModelSet::load(&config.model, robot.clone())?;
-                Ok::<_, anyhow::Error>(match config.sampling_steps {
-                    Some(steps) => models.with_sampling_steps(steps),
-                    None => models,
-                })
+                let mut models = ModelSet::load(&config.model, robot.clone())?;
+                if let Some(steps) = config.sampling_steps {
+                    models = models.with_sampling_steps(steps);
+                }
+                if let Some(factor) = config.cache_factor {
+                    models = models.with_cache_factor(factor);
+                }
+                Ok::<_, anyhow::Error>(models)
             },
             |models, unit| {
                 let models = models

@@ -29,6 +29,10 @@ pub struct PlanArgs {
     /// 2); default: the run's [sampling] steps, else all T.
     #[arg(long, value_name = "S", requires = "model")]
     pub sampling_steps: Option<usize>,
+    /// With --model: primitives sampled before the loop, as a multiple of n₀ (at least 1; later
+    /// iterations sample what more they need); default: the run's [sampling] cache_factor.
+    #[arg(long, value_name = "F", requires = "model")]
+    pub cache_factor: Option<usize>,
     /// Run one db-A* search only (no optimization, no loop).
     #[arg(long)]
     pub search_only: bool,
@@ -88,6 +92,12 @@ pub fn plan(args: &PlanArgs) -> anyhow::Result<bool> {
                     anyhow::bail!("--sampling-steps: must be at least 2, not {steps}");
                 }
                 models = models.with_sampling_steps(steps);
+            }
+            if let Some(factor) = args.cache_factor {
+                if factor == 0 {
+                    anyhow::bail!("--cache-factor: must be at least 1");
+                }
+                models = models.with_cache_factor(factor);
             }
             Some((run, models))
         }

@@ -88,6 +88,14 @@ impl ModelSet {
         self
     }
 
+    /// The same models with `cache_factor`·n₀ primitives sampled before the loop, overriding the
+    /// run's `[sampling] cache_factor` (fewer cost less end to end; more give the dispersion order
+    /// more to choose from: README, "Sampling time of the models").
+    pub fn with_cache_factor(mut self, cache_factor: usize) -> ModelSet {
+        self.cache_factor = cache_factor.max(1);
+        self
+    }
+
     /// A set from models in memory (the trainer's evaluation).
     pub fn new(
         robot: Arc<dyn Robot>,
