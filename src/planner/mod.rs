@@ -17,7 +17,7 @@ mod params;
 mod work;
 
 use crate::seed::rng_for;
-use crate::trajopt::{TrajoptParams, TrajoptResult, optimize, shorten};
+use crate::trajopt::{ONE_TIME_SCALING, TrajoptParams, TrajoptResult, optimize, shorten};
 pub use params::{
     PlannerOverrides, PlannerParams, TrajoptOverrides, TrajoptSettings, default_params,
 };
@@ -247,6 +247,10 @@ pub fn plan_observed(
             let cap = (c_max / search_cost).clamp(lowest, highest);
             trajopt.time_scale_bounds.1 = cap;
             trajopt.initial_time_scale = trajopt.initial_time_scale.min(cap);
+            if c_max.is_finite() {
+                // Under the cap, per-step time scalings press against it and rarely settle.
+                trajopt.time_scale_smoothing = ONE_TIME_SCALING;
+            }
             let result = optimize(problem, &path.states, &path.actions, true, &trajopt);
             report.optimizer_s = result.qp.total_s;
             report.work.add_optimizer(&result.qp, result.actions.len());

@@ -1,14 +1,16 @@
 //! The augmented-Lagrangian method: multiple shooting (the states stay variables, so the search
 //! result's δ-jumps close gradually, as in FDDP), the dynamics as equalities and the bounds,
 //! the articulation limit and every footprint part's clearance as inequalities of a
-//! Powell–Hestenes–Rockafellar augmented Lagrangian (ALTRO's outer loop). Each inner step is a
-//! damped Gauss–Newton step whose normal equations are block-banded (a step couples only its
-//! neighbours) plus one dense row for the time scaling s: one banded Cholesky factorization,
-//! O(K·n³), instead of a general sparse QP.
+//! Powell–Hestenes–Rockafellar augmented Lagrangian (ALTRO's outer loop). With free time, each
+//! step has a time scaling τ_k of its own (step k lasts s·τ_k·dt, as in Crocoddyl's and
+//! dynoplan's free-time problems), so closing a jump buys time where the jump is instead of
+//! slowing the whole trajectory. Each inner step is a damped Gauss–Newton step whose normal
+//! equations are block-banded (a step couples only its neighbours): one banded Cholesky
+//! factorization, O(K·n³), instead of a general sparse QP.
 
 use std::time::Instant;
 
-use super::banded::BorderedBand;
+use super::banded::Band;
 use super::{Phase, QpStats, Trajectory, TrajoptParams};
 use crate::problem::{CollisionWorld, Problem, SignedDistance};
 use crate::robot::{MAX_NU, MAX_NX, MAX_PARTS, Robot};
@@ -17,8 +19,6 @@ use crate::robot::{MAX_NU, MAX_NX, MAX_PARTS, Robot};
 /// result's, giving longer trajectories; a larger one in the fixed-time phase alone made the
 /// car's repairs slower and a smaller one failed more of them, on the corpus).
 const INITIAL_PENALTY: f64 = 1e3;
-/// Largest change of the time scaling s in one step: a trust region on s alone.
-const MAX_TIME_SCALE_STEP: f64 = 0.05;
 /// μ never grows past this (the system stays well conditioned).
 const MAX_PENALTY: f64 = 1e8;
 /// μ grows by this factor when an outer iteration did not reduce the violation enough.
@@ -31,28 +31,39 @@ const SETTLED: f64 = 1e-4;
 /// limit both ways, one clearance row per footprint part.
 const STATE_ROWS: usize = 2 * MAX_NX + 2 + MAX_PARTS;
 
-/// Where each unknown lives in the step vector: block k = (u_k, x_{k+1}) for k < K−1 and the
-/// last block u_{K−1} (x₀ and x_K are pinned to the start and goal), then s at the border.
+/// Where each unknown lives in the step vector: block k = (u_k, τ_k, x_{k+1}) for k < K−1 and
+/// the last block (u_{K−1}, τ_{K−1}), where τ_k, step k's time scaling, is there only with free
+/// time (`timed`); x₀ and x_K are pinned to the start and goal.
 #[derive(Clone, Copy)]
 struct Layout {
     nx: usize,
     nu: usize,
     steps: usize,
+    timed: bool,
 }
 
 impl Layout {
+    /// Unknowns of a step other than its state: the controls and, with free time, τ_k.
+    fn inputs(&self) -> usize {
+        self.nu + usize::from(self.timed)
+    }
     fn block(&self) -> usize {
-        self.nx + self.nu
+        self.nx + self.inputs()
     }
     fn len(&self) -> usize {
-        (self.steps - 1) * self.block() + self.nu
+        (self.steps - 1) * self.block() + self.inputs()
     }
     fn u(&self, k: usize, j: usize) -> usize {
         k * self.block() + j
     }
+    /// Step k's time scaling τ_k (free time only).
+    fn scale(&self, k: usize) -> usize {
+        debug_assert!(self.timed);
+        k * self.block() + self.nu
+    }
     /// x_k's component i; None for the pinned x₀ and x_K.
     fn x(&self, k: usize, i: usize) -> Option<usize> {
-        (k >= 1 && k < self.steps).then(|| (k - 1) * self.block() + self.nu + i)
+        (k >= 1 && k < self.steps).then(|| (k - 1) * self.block() + self.inputs() + i)
     }
     /// Sub-diagonals of the normal matrix: a dynamics row couples x_k (the tail of block k−1)
     /// with block k = (u_k, x_{k+1}), whose last entry is block + nx − 1 after x_k's first.
@@ -65,7 +76,8 @@ impl Layout {
 struct Multipliers {
     /// One per dynamics residual component, K·nx.
     dynamics: Vec<f64>,
-    /// Controls' bounds, 2·nu per step, then STATE_ROWS per interior state, then s's bounds.
+    /// Controls' bounds, 2·nu per step, then STATE_ROWS per interior state, then the bounds
+    /// of each step's time scaling s·τ_k (free time).
     inequalities: Vec<f64>,
     penalty: f64,
 }
@@ -108,7 +120,12 @@ impl<'a> Setup<'a> {
         Setup {
             world: problem.world(),
             robot,
-            layout: Layout { nx, nu, steps },
+            layout: Layout {
+                nx,
+                nu,
+                steps,
+                timed: free_time,
+            },
             free_time,
             params,
             x_lb,
@@ -143,11 +160,10 @@ fn clearance_cutoff(margin: f64, m: &Multipliers, row: usize, parts: usize) -> f
 /// dynamics residuals with their Jacobians: the one place that defines the constraints, used
 /// both to evaluate the merit and to assemble the normal equations.
 trait Sink {
-    /// A dynamics residual component (row) with its derivatives: (unknown, coefficient) pairs
-    /// and ∂/∂s.
-    fn dynamics(&mut self, row: usize, value: f64, terms: &[(usize, f64)], ds: f64);
-    /// An inequality g ≤ 0 (row) with its derivatives, and ∂/∂s.
-    fn inequality(&mut self, row: usize, value: f64, terms: &[(usize, f64)], ds: f64);
+    /// A dynamics residual component (row) with its derivatives: (unknown, coefficient) pairs.
+    fn dynamics(&mut self, row: usize, value: f64, terms: &[(usize, f64)]);
+    /// An inequality g ≤ 0 (row) with its derivatives.
+    fn inequality(&mut self, row: usize, value: f64, terms: &[(usize, f64)]);
     /// Whether the sink needs derivatives (signed-distance gradients cost a query each).
     fn wants_derivatives(&self) -> bool;
 }
@@ -156,7 +172,7 @@ impl Setup<'_> {
     /// Walks every constraint of `t` into `sink`.
     fn constraints(&self, t: &Trajectory, sink: &mut impl Sink, distances: Distances) {
         let robot = self.robot;
-        let Layout { nx, nu, steps } = self.layout;
+        let Layout { nx, nu, steps, .. } = self.layout;
         let dt = robot.dt();
         let derivatives = sink.wants_derivatives();
         let (mut f, mut fx, mut fu) = (
@@ -171,24 +187,28 @@ impl Setup<'_> {
             if derivatives {
                 robot.velocity_jacobians(x, u, &mut fx[..nx * nx], &mut fu[..nx * nu]);
             }
+            let h = t.step_scale(k) * dt;
             for i in 0..nx {
-                let value = t.x[(k + 1) * nx + i] - x[i] - t.s * dt * f[i];
+                let value = t.x[(k + 1) * nx + i] - x[i] - h * f[i];
                 terms.clear();
                 if derivatives {
                     for j in 0..nx {
                         if let Some(col) = self.layout.x(k, j) {
                             let identity = if i == j { 1.0 } else { 0.0 };
-                            terms.push((col, -identity - t.s * dt * fx[i * nx + j]));
+                            terms.push((col, -identity - h * fx[i * nx + j]));
                         }
                     }
                     for j in 0..nu {
-                        terms.push((self.layout.u(k, j), -t.s * dt * fu[i * nu + j]));
+                        terms.push((self.layout.u(k, j), -h * fu[i * nu + j]));
+                    }
+                    if self.free_time {
+                        terms.push((self.layout.scale(k), -t.s * dt * f[i]));
                     }
                     if let Some(col) = self.layout.x(k + 1, i) {
                         terms.push((col, 1.0));
                     }
                 }
-                sink.dynamics(k * nx + i, value, &terms, -dt * f[i]);
+                sink.dynamics(k * nx + i, value, &terms);
             }
         }
         let (u_lb, u_ub) = robot.control_bounds();
@@ -196,8 +216,8 @@ impl Setup<'_> {
             for j in 0..nu {
                 let (v, col) = (t.u[k * nu + j], self.layout.u(k, j));
                 let row = k * 2 * nu + 2 * j;
-                sink.inequality(row, v - u_ub[j], &[(col, 1.0)], 0.0);
-                sink.inequality(row + 1, u_lb[j] - v, &[(col, -1.0)], 0.0);
+                sink.inequality(row, v - u_ub[j], &[(col, 1.0)]);
+                sink.inequality(row + 1, u_lb[j] - v, &[(col, -1.0)]);
             }
         }
         let base = steps * 2 * nu;
@@ -209,22 +229,17 @@ impl Setup<'_> {
             let col = |i: usize| self.layout.x(k, i).unwrap_or(usize::MAX);
             for (i, &xi) in x.iter().enumerate() {
                 if self.x_ub[i].is_finite() {
-                    sink.inequality(row + 2 * i, xi - self.x_ub[i], &[(col(i), 1.0)], 0.0);
+                    sink.inequality(row + 2 * i, xi - self.x_ub[i], &[(col(i), 1.0)]);
                 }
                 if self.x_lb[i].is_finite() {
-                    sink.inequality(row + 2 * i + 1, self.x_lb[i] - xi, &[(col(i), -1.0)], 0.0);
+                    sink.inequality(row + 2 * i + 1, self.x_lb[i] - xi, &[(col(i), -1.0)]);
                 }
             }
             if let Some(c) = robot.angle_difference_limit() {
                 let d = x[c.a] - x[c.b];
                 let r = row + 2 * MAX_NX;
-                sink.inequality(r, d - c.limit, &[(col(c.a), 1.0), (col(c.b), -1.0)], 0.0);
-                sink.inequality(
-                    r + 1,
-                    -d - c.limit,
-                    &[(col(c.a), -1.0), (col(c.b), 1.0)],
-                    0.0,
-                );
+                sink.inequality(r, d - c.limit, &[(col(c.a), 1.0), (col(c.b), -1.0)]);
+                sink.inequality(r + 1, -d - c.limit, &[(col(c.a), -1.0), (col(c.b), 1.0)]);
             }
             let parts = (k - 1) * MAX_PARTS..k * MAX_PARTS;
             let sds = match &mut distances {
@@ -246,25 +261,31 @@ impl Setup<'_> {
                     self.world.signed_distance_gradient(robot, x, sd, &mut grad);
                     terms.extend((0..nx).map(|i| (col(i), -grad[i])));
                 }
-                sink.inequality(row + 2 * MAX_NX + 2 + p, value, &terms, 0.0);
+                sink.inequality(row + 2 * MAX_NX + 2 + p, value, &terms);
             }
         }
         if self.free_time {
-            let row = base + (steps - 1) * STATE_ROWS;
+            let base = base + (steps - 1) * STATE_ROWS;
             let (lo, hi) = self.params.time_scale_bounds;
-            sink.inequality(row, t.s - hi, &[], 1.0);
-            sink.inequality(row + 1, lo - t.s, &[], -1.0);
+            for k in 0..steps {
+                let (h, col) = (t.step_scale(k), self.layout.scale(k));
+                sink.inequality(base + 2 * k, h - hi, &[(col, t.s)]);
+                sink.inequality(base + 2 * k + 1, lo - h, &[(col, -t.s)]);
+            }
         }
     }
 
     fn inequality_rows(&self) -> usize {
-        self.layout.steps * 2 * self.layout.nu + (self.layout.steps - 1) * STATE_ROWS + 2
+        let steps = self.layout.steps;
+        steps * 2 * self.layout.nu + (steps - 1) * STATE_ROWS + 2 * steps
     }
 
     /// The objective: the duration (free time) and the control effort.
     fn objective(&self, t: &Trajectory) -> f64 {
-        let duration = t.s * self.layout.steps as f64 * self.robot.dt();
-        self.params.time_weight * duration
+        let duration = t.duration_steps() * self.robot.dt();
+        let roughness: f64 = t.scales.windows(2).map(|p| (p[1] - p[0]).powi(2)).sum();
+        self.params.time_scale_smoothing * roughness
+            + self.params.time_weight * duration
             + self.params.control_weight * t.u.iter().map(|v| v * v).sum::<f64>()
     }
 
@@ -284,11 +305,11 @@ impl Setup<'_> {
             inequality: f64,
         }
         impl Sink for Value<'_> {
-            fn dynamics(&mut self, row: usize, c: f64, _: &[(usize, f64)], _: f64) {
+            fn dynamics(&mut self, row: usize, c: f64, _: &[(usize, f64)]) {
                 self.merit += self.m.dynamics[row] * c + 0.5 * self.m.penalty * c * c;
                 self.dynamics = self.dynamics.max(c.abs());
             }
-            fn inequality(&mut self, row: usize, g: f64, _: &[(usize, f64)], _: f64) {
+            fn inequality(&mut self, row: usize, g: f64, _: &[(usize, f64)]) {
                 let (nu, mu) = (self.m.inequalities[row], self.m.penalty);
                 let shifted = (nu + mu * g).max(0.0);
                 self.merit += (shifted * shifted - nu * nu) * self.half_inverse_penalty;
@@ -321,16 +342,15 @@ impl Setup<'_> {
         t: &Trajectory,
         m: &Multipliers,
         distances: &[SignedDistance],
-        system: &mut BorderedBand,
+        system: &mut Band,
     ) {
         struct Normal<'a> {
             m: &'a Multipliers,
-            system: &'a mut BorderedBand,
-            free_time: bool,
+            system: &'a mut Band,
         }
         impl Normal<'_> {
             /// Adds weight·∇r∇rᵀ to the matrix and −multiplier·∇r to the right-hand side.
-            fn add(&mut self, terms: &[(usize, f64)], ds: f64, weight: f64, multiplier: f64) {
+            fn add(&mut self, terms: &[(usize, f64)], weight: f64, multiplier: f64) {
                 for &(i, a) in terms {
                     if i == usize::MAX {
                         continue;
@@ -341,26 +361,19 @@ impl Setup<'_> {
                             self.system.add(i, j, weight * a * b);
                         }
                     }
-                    if self.free_time {
-                        self.system.add_border(i, weight * a * ds);
-                    }
-                }
-                if self.free_time {
-                    self.system.rhs_border -= multiplier * ds;
-                    self.system.add_corner(weight * ds * ds);
                 }
             }
         }
         impl Sink for Normal<'_> {
-            fn dynamics(&mut self, row: usize, c: f64, terms: &[(usize, f64)], ds: f64) {
+            fn dynamics(&mut self, row: usize, c: f64, terms: &[(usize, f64)]) {
                 let mu = self.m.penalty;
-                self.add(terms, ds, mu, self.m.dynamics[row] + mu * c);
+                self.add(terms, mu, self.m.dynamics[row] + mu * c);
             }
-            fn inequality(&mut self, row: usize, g: f64, terms: &[(usize, f64)], ds: f64) {
+            fn inequality(&mut self, row: usize, g: f64, terms: &[(usize, f64)]) {
                 let mu = self.m.penalty;
                 let shifted = self.m.inequalities[row] + mu * g;
                 if shifted > 0.0 {
-                    self.add(terms, ds, mu, shifted);
+                    self.add(terms, mu, shifted);
                 }
             }
             fn wants_derivatives(&self) -> bool {
@@ -378,19 +391,28 @@ impl Setup<'_> {
             }
         }
         if self.free_time {
-            system.rhs_border -= self.params.time_weight * steps as f64 * self.robot.dt();
+            let weight = self.params.time_weight * t.s * self.robot.dt();
+            for k in 0..steps {
+                system.rhs[self.layout.scale(k)] -= weight;
+            }
+            let w = self.params.time_scale_smoothing;
+            for k in 0..steps - 1 {
+                let (a, b) = (self.layout.scale(k), self.layout.scale(k + 1));
+                let d = t.scales[k + 1] - t.scales[k];
+                system.rhs[a] += 2.0 * w * d;
+                system.rhs[b] -= 2.0 * w * d;
+                system.add(a, a, 2.0 * w);
+                system.add(b, b, 2.0 * w);
+                system.add(b, a, -2.0 * w);
+            }
         }
-        let mut normal = Normal {
-            m,
-            system,
-            free_time: self.free_time,
-        };
+        let mut normal = Normal { m, system };
         self.constraints(t, &mut normal, Distances::Stored(distances));
     }
 
     /// `t` moved by `alpha` times the step in `system`'s solution.
-    fn moved(&self, t: &Trajectory, system: &BorderedBand, alpha: f64) -> Trajectory {
-        let Layout { nx, nu, steps } = self.layout;
+    fn moved(&self, t: &Trajectory, system: &Band, alpha: f64) -> Trajectory {
+        let Layout { nx, nu, steps, .. } = self.layout;
         let mut next = t.clone();
         for k in 0..steps {
             for j in 0..nu {
@@ -404,9 +426,12 @@ impl Setup<'_> {
         }
         if self.free_time {
             // The upper bound is hard (`TrajoptParams::time_scale_bounds`); below the lower one
-            // its inequality pulls s back.
+            // its inequality pulls τ_k back.
             let (lo, hi) = self.params.time_scale_bounds;
-            next.s = (t.s + alpha * system.rhs_border).clamp(0.5 * lo, hi);
+            for k in 0..steps {
+                let moved = t.scales[k] + alpha * system.rhs[self.layout.scale(k)];
+                next.scales[k] = moved.clamp(0.5 * lo / t.s, hi / t.s);
+            }
         }
         next
     }
@@ -421,6 +446,10 @@ pub(super) fn solve(phase: Phase, t: &mut Trajectory, stats: &mut QpStats) -> (u
         params,
         deadline,
     } = phase;
+    if free_time && t.scales.len() != t.steps() {
+        // From a uniform scaling s to one per step (s stays as their unit).
+        t.scales = vec![1.0; t.steps()];
+    }
     let setup = Setup::new(problem, params, free_time, t.steps());
     let (layout, nx) = (setup.layout, setup.layout.nx);
     let tolerance = params.phase_tolerance(free_time);
@@ -429,7 +458,7 @@ pub(super) fn solve(phase: Phase, t: &mut Trajectory, stats: &mut QpStats) -> (u
         inequalities: vec![0.0; setup.inequality_rows()],
         penalty: INITIAL_PENALTY,
     };
-    let mut system = BorderedBand::new(layout.len(), layout.bandwidth(), free_time);
+    let mut system = Band::new(layout.len(), layout.bandwidth());
     let mut gradient = Vec::with_capacity(layout.len());
     // The signed distances of `t`'s states (from its last evaluation) and of a candidate's.
     let (mut distances, mut candidate_distances) = (Vec::new(), Vec::new());
@@ -449,23 +478,14 @@ pub(super) fn solve(phase: Phase, t: &mut Trajectory, stats: &mut QpStats) -> (u
             }
             steps += 1;
             setup.assemble(t, &m, &distances, &mut system);
-            let gradient_norm = system
-                .rhs
-                .iter()
-                .fold(system.rhs_border.abs() * f64::from(free_time), |a, v| {
-                    a.max(v.abs())
-                });
+            let gradient_norm = system.rhs.iter().fold(0.0, |a: f64, v| a.max(v.abs()));
             for i in 0..layout.len() {
                 system.add(i, i, damping * (1.0 + system.diagonal(i)));
             }
-            if free_time {
-                system.add_corner(damping * (1.0 + system.corner()));
-            }
             // The gradient, kept for the slope: solving overwrites it with the step.
             gradient.clone_from(&system.rhs);
-            let gradient_border = system.rhs_border;
             let clock = Instant::now();
-            let solved = system.solve(MAX_TIME_SCALE_STEP);
+            let solved = system.solve();
             stats.solves += 1;
             stats.factored_steps += layout.steps;
             stats.solve_s += clock.elapsed().as_secs_f64();
@@ -474,12 +494,11 @@ pub(super) fn solve(phase: Phase, t: &mut Trajectory, stats: &mut QpStats) -> (u
                 continue;
             }
             // Directional derivative of the merit along the step: −rhsᵀ·step.
-            let slope = -(gradient
+            let slope = -gradient
                 .iter()
                 .zip(&system.rhs)
                 .map(|(a, b)| a * b)
-                .sum::<f64>()
-                + gradient_border * system.rhs_border * f64::from(free_time));
+                .sum::<f64>();
             let mut alpha: f64 = 1.0;
             let mut accepted = None;
             for _ in 0..10 {
@@ -541,10 +560,10 @@ fn update_multipliers(
         m: &'a mut Multipliers,
     }
     impl Sink for Update<'_> {
-        fn dynamics(&mut self, row: usize, c: f64, _: &[(usize, f64)], _: f64) {
+        fn dynamics(&mut self, row: usize, c: f64, _: &[(usize, f64)]) {
             self.m.dynamics[row] += self.m.penalty * c;
         }
-        fn inequality(&mut self, row: usize, g: f64, _: &[(usize, f64)], _: f64) {
+        fn inequality(&mut self, row: usize, g: f64, _: &[(usize, f64)]) {
             let nu = &mut self.m.inequalities[row];
             *nu = (*nu + self.m.penalty * g).max(0.0);
         }
@@ -580,6 +599,7 @@ mod tests {
                 x: Vec::new(),
                 u: Vec::new(),
                 s: 0.9,
+                scales: (0..steps).map(|k| 1.0 + 0.1 * (k as f64).cos()).collect(),
             };
             for k in 0..=steps {
                 let mut x = vec![0.0; nx];
@@ -601,7 +621,7 @@ mod tests {
                 inequalities: (0..rows).map(|i| 0.1 * (i % 3) as f64).collect(),
                 penalty: 10.0,
             };
-            let mut system = BorderedBand::new(setup.layout.len(), setup.layout.bandwidth(), true);
+            let mut system = Band::new(setup.layout.len(), setup.layout.bandwidth());
             let mut distances = Vec::new();
             setup.evaluate(&t, &m, &mut distances);
             setup.assemble(&t, &m, &distances, &mut system);
@@ -640,11 +660,14 @@ mod tests {
                     check(system.rhs[col], plus, minus, format!("x[{k}][{i}]"));
                 }
             }
-            let (mut plus, mut minus) = (t.clone(), t.clone());
-            plus.s += h;
-            minus.s -= h;
-            check(system.rhs_border, plus, minus, "s".to_string());
-            assert!(checked > steps * nu);
+            for k in 0..steps {
+                let (mut plus, mut minus) = (t.clone(), t.clone());
+                plus.scales[k] += h;
+                minus.scales[k] -= h;
+                let analytic = system.rhs[setup.layout.scale(k)];
+                check(analytic, plus, minus, format!("tau[{k}]"));
+            }
+            assert!(checked > steps * (nu + 1));
         }
     }
 }

@@ -1,7 +1,8 @@
 //! Trajectory optimization: repairs a δ-discontinuous search result into a trajectory that follows
 //! the Euler dynamics, starts at the start, ends at the goal and keeps every footprint part clear.
 //!
-//! Two methods solve the same problem over x₀..x_K, u₀..u_{K−1} and a time scaling s (dt' = s·dt):
+//! Two methods solve the same problem over x₀..x_K, u₀..u_{K−1} and the time scaling (dt' = s·dt;
+//! the augmented Lagrangian scales each step k by s·τ_k):
 //! the augmented Lagrangian on banded normal equations (`al`, the default: one banded Cholesky
 //! factorization per Gauss–Newton step, O(K·n³)), and sequential quadratic programming on Clarabel
 //! (DESIGN.md, "Trajectory optimization"; `qp`): each iteration linearizes the dynamics and the
@@ -22,6 +23,13 @@ use crate::problem::{Problem, SignedDistance};
 use crate::robot::{MAX_NX, MAX_PARTS, Robot, wrap_angle};
 
 pub use qp::QpStats;
+
+/// A `TrajoptParams::time_scale_smoothing` that holds the steps' time scalings together: one
+/// time scaling for the whole trajectory. A failed repair is tried again with it; under a hard
+/// bound on the duration (the planner's cap once it has a solution) the steps' own scalings
+/// press against the bound and rarely settle within the step budget, so the planner asks for
+/// it there.
+pub const ONE_TIME_SCALING: f64 = 1e5;
 
 /// Which algorithm repairs a trajectory; both solve the same problem (free final time, exact
 /// Euler dynamics at dt in the output, start and goal pinned, bounds, the car's articulation
@@ -77,11 +85,17 @@ pub struct TrajoptParams {
     /// Obstacles farther than this (m) from a part are left out of the SQP's QP (the augmented
     /// Lagrangian needs no such distance: its multipliers say how far a clearance matters).
     pub collision_activation: f64,
-    /// Range of the time scaling s; the upper bound is hard (no output is longer than ⌈hi·K⌉
+    /// Range of the time scaling s (of every step's, s·τ_k, in the augmented Lagrangian); the
+    /// upper bound is hard (no output is longer than ⌈hi·K⌉
     /// steps for a K-step guess), so a caller can rule out repairs too long to be of use.
     pub time_scale_bounds: (f64, f64),
     /// Trust-region half width of the time scaling s, relative to the one on states and controls.
     pub time_scale_step: f64,
+    /// Weight of Σ (τ_{k+1} − τ_k)² in the augmented Lagrangian's free-time objective: the
+    /// steps' time scalings vary smoothly along the trajectory (left free they swing between
+    /// their bounds and the phase stalls; on the optimizer's corpus 10–1000 solve alike, less
+    /// fails more entries), and a very large weight makes them one.
+    pub time_scale_smoothing: f64,
     /// Time scaling the free-time phase starts from (the search result's duration times this).
     pub initial_time_scale: f64,
     /// Stop when the largest constraint violation is below this and the merit has settled. The
@@ -108,6 +122,7 @@ impl Default for TrajoptParams {
             collision_activation: 0.3,
             time_scale_bounds: (0.3, 4.0),
             time_scale_step: 0.2,
+            time_scale_smoothing: 100.0,
             initial_time_scale: 1.0,
             tolerance: 1e-4,
             free_time_tolerance: 1e-3,
@@ -146,7 +161,8 @@ pub struct TrajoptResult {
     pub max_violation: f64,
     /// Distance (robot metric) of the rolled-out final state from the goal.
     pub goal_error: f64,
-    /// Time scaling found by the free-time phase (1 = the initial duration).
+    /// Time scaling found by the free-time phase (1 = the initial duration; the mean over the
+    /// steps where each step has its own).
     pub time_scale: f64,
     /// True when the output passes `check` with its default options: the planner's acceptance
     /// test, run once here, where the candidates are compared by it.
@@ -163,6 +179,10 @@ pub(crate) struct Trajectory {
     pub(crate) x: Vec<f64>,
     pub(crate) u: Vec<f64>,
     pub(crate) s: f64,
+    /// Per-step factors on s (empty: all 1): step k lasts s·scales[k]·dt. The augmented
+    /// Lagrangian's free-time phase optimizes them, so a jump can buy time where it is
+    /// rather than by slowing the whole trajectory.
+    pub(crate) scales: Vec<f64>,
 }
 
 impl Trajectory {
@@ -174,6 +194,14 @@ impl Trajectory {
     }
     pub(crate) fn action(&self, k: usize) -> &[f64] {
         &self.u[k * self.nu..(k + 1) * self.nu]
+    }
+    /// Step k's duration in units of dt.
+    pub(crate) fn step_scale(&self, k: usize) -> f64 {
+        self.s * self.scales.get(k).copied().unwrap_or(1.0)
+    }
+    /// The whole duration in units of dt.
+    pub(crate) fn duration_steps(&self) -> f64 {
+        (0..self.steps()).map(|k| self.step_scale(k)).sum()
     }
 }
 
@@ -224,7 +252,7 @@ pub(crate) fn merit(problem: &Problem, t: &Trajectory, params: &TrajoptParams) -
     for k in 0..t.steps() {
         robot.velocity(t.state(k), t.action(k), &mut f[..nx]);
         for (i, fi) in f[..nx].iter().enumerate() {
-            let r = (t.x[(k + 1) * nx + i] - t.x[k * nx + i] - t.s * dt * fi).abs();
+            let r = (t.x[(k + 1) * nx + i] - t.x[k * nx + i] - t.step_scale(k) * dt * fi).abs();
             violation_sum += r;
             violation_max = violation_max.max(r);
         }
@@ -238,7 +266,7 @@ pub(crate) fn merit(problem: &Problem, t: &Trajectory, params: &TrajoptParams) -
             violation_max = violation_max.max(inside);
         }
     }
-    let objective = params.time_weight * t.s * t.steps() as f64 * dt
+    let objective = params.time_weight * t.duration_steps() * dt
         + params.control_weight * t.u.iter().map(|v| v * v).sum::<f64>();
     (objective + params.penalty * violation_sum, violation_max)
 }
@@ -323,24 +351,47 @@ fn run_phase(phase: Phase, t: &mut Trajectory, workspace: &mut qp::QpWorkspace) 
     }
 }
 
-/// Resamples a time-scaled trajectory to the robot's dt: K' = ⌈s·K⌉ steps (rounding up keeps
-/// the time that a result at its control limits needs), states interpolated linearly in time,
-/// controls held piecewise constant.
+/// Resamples a time-scaled trajectory to the robot's dt: K' = ⌈duration⌉ steps (rounding up
+/// keeps the time that a result at its control limits needs), states interpolated linearly in
+/// time, each new step's control the time-weighted mean of the old ones it spans.
 fn resample(t: &Trajectory) -> Trajectory {
     let (nx, nu, steps) = (t.nx, t.nu, t.steps());
-    let duration = t.s * steps as f64; // in units of dt
+    let duration = t.duration_steps(); // in units of dt
     let new_steps = ((duration - 1e-6).ceil() as usize).max(1);
+    let width = duration / new_steps as f64;
+    // Old step k spans [begins[k], begins[k + 1]) of the duration.
+    let mut begins = Vec::with_capacity(steps + 1);
+    begins.push(0.0);
+    for k in 0..steps {
+        begins.push(begins[k] + t.step_scale(k));
+    }
+    let at = |time: f64, k: &mut usize| {
+        while *k + 1 < steps && time >= begins[*k + 1] {
+            *k += 1;
+        }
+    };
     let mut x = Vec::with_capacity((new_steps + 1) * nx);
-    let mut u = Vec::with_capacity(new_steps * nu);
+    let mut u = vec![0.0; new_steps * nu];
+    let mut k = 0;
     for j in 0..=new_steps {
-        let position = (j as f64 * duration / new_steps as f64) / t.s; // old step index (fractional)
-        let k = (position.floor() as usize).min(steps - 1);
-        let w = (position - k as f64).clamp(0.0, 1.0);
+        let time = j as f64 * width;
+        at(time, &mut k);
+        let w = ((time - begins[k]) / t.step_scale(k)).clamp(0.0, 1.0);
         for i in 0..nx {
             x.push((1.0 - w) * t.x[k * nx + i] + w * t.x[(k + 1) * nx + i]);
         }
-        if j < new_steps {
-            u.extend_from_slice(t.action(k));
+    }
+    let mut k = 0;
+    for j in 0..new_steps {
+        let (from, to) = (j as f64 * width, (j + 1) as f64 * width);
+        at(from, &mut k);
+        let mut old = k;
+        while old < steps && begins[old] < to {
+            let overlap = to.min(begins[old + 1]) - from.max(begins[old]);
+            for (v, a) in u[j * nu..(j + 1) * nu].iter_mut().zip(t.action(old)) {
+                *v += overlap.max(0.0) / width * a;
+            }
+            old += 1;
         }
     }
     Trajectory {
@@ -349,6 +400,7 @@ fn resample(t: &Trajectory) -> Trajectory {
         x,
         u,
         s: 1.0,
+        scales: Vec::new(),
     }
 }
 
@@ -394,6 +446,20 @@ pub fn optimize(
         Candidate::new(problem, repaired, params)
     };
     let mut best = attempt(&guess, params);
+    if free_time
+        && !best.result.feasible
+        && params.method == TrajoptMethod::AugmentedLagrangian
+        && params.time_scale_smoothing < ONE_TIME_SCALING
+        && Instant::now() < deadline
+    {
+        // Time where the jumps are can settle too short to close them; one time scaling for
+        // the whole trajectory (the steps' held together) buys it everywhere.
+        let uniform = TrajoptParams {
+            time_scale_smoothing: ONE_TIME_SCALING,
+            ..*params
+        };
+        best = best.or_shorter(attempt(&guess, &uniform));
+    }
     // Given room, the free-time phase may buy the closing of a jump with time (a longer step is
     // more control authority) and settle in a slow local optimum: 2–4× the search's duration on
     // the car's parallel parking. Such a result is optimized again from itself, where fresh
@@ -510,6 +576,7 @@ fn pinned_guess(problem: &Problem, states: &[Vec<f64>], actions: &[Vec<f64>]) ->
         x,
         u: actions.concat(),
         s: 1.0,
+        scales: Vec::new(),
     }
 }
 
@@ -546,7 +613,7 @@ fn repair(
             t.s = params.initial_time_scale;
             let (n, ok) = run_phase(phase(true), &mut t, workspace);
             iterations += n;
-            time_scale = t.s;
+            time_scale = t.duration_steps() / t.steps() as f64;
             converged &= ok;
             t = resample(&t);
             let last = t.x.len() - nx;

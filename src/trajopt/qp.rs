@@ -328,6 +328,7 @@ pub(super) fn step(
         x: z[..states].to_vec(),
         u: z[states..si].to_vec(),
         s: z[si],
+        scales: Vec::new(),
     };
     Some((candidate, solver.solution.obj_val))
 }
@@ -360,6 +361,7 @@ mod tests {
             x: unwrap(problem.robot.as_ref(), &states),
             u: solution.actions.concat(),
             s: 1.0,
+            scales: Vec::new(),
         };
         (problem, t)
     }
