@@ -112,7 +112,7 @@ fn tiny_training_checkpoints_resumes_and_feeds_the_planner() {
     );
     let mut first = source;
     use dbtrain::planner::PrimitiveSource;
-    let primitives = first.primitives(0, 500);
+    let primitives = first.primitives(0, 500, f64::INFINITY);
     // Every prefix (what iteration i takes) mixes the lengths by their shares of the cache.
     let share = |ps: &[dbtrain::primitive::Primitive], length: usize| {
         ps.iter().filter(|p| p.len() == length).count() as f64
@@ -132,13 +132,15 @@ fn tiny_training_checkpoints_resumes_and_feeds_the_planner() {
             assert_eq!(robot.control_violation(p.action(k)), 0.0);
         }
     }
-    let again = models.source(&problem, 100, 3).primitives(0, 500);
+    let again = models
+        .source(&problem, 100, 3)
+        .primitives(0, 500, f64::INFINITY);
     assert!(primitives == again, "same seed, same samples");
     // An iteration that needs more than was sampled before the loop samples the rest then,
     // keeping what earlier iterations saw as its prefix.
     let mut lazy = models.source(&problem, 100, 3);
     let before = lazy.len();
-    let more = lazy.primitives(3, before + 200);
+    let more = lazy.primitives(3, before + 200, f64::INFINITY);
     assert!(
         more.len() >= before + 150,
         "{} after asking for {}",
@@ -154,6 +156,10 @@ fn tiny_training_checkpoints_resumes_and_feeds_the_planner() {
         lazy.inference_s,
         "only the first batch is preparation"
     );
+    // With no time left, nothing more is sampled: the loop must not run past its limit.
+    let mut late = models.source(&problem, 100, 3);
+    let held = late.len();
+    assert_eq!(late.primitives(3, held + 200, 0.0).len(), held);
 
     // Mismatched checkpoints: another robot, another length, a truncated file.
     let car: std::sync::Arc<dyn dbtrain::robot::Robot> = robot_by_name("car1_v0").unwrap().into();

@@ -127,6 +127,7 @@ impl ModelSet {
             macs: 0,
             inference_s: 0.0,
             inference_macs: 0,
+            seconds_per_primitive: 0.0,
         };
         source.extend(self.cache_factor.max(1) * n0.max(1));
         source.inference_s = clock.elapsed().as_secs_f64();
@@ -191,6 +192,8 @@ pub struct DiffusionSource<'a> {
     macs: u64,
     /// Time spent sampling and decoding before the loop (s): reported apart from planning time.
     pub inference_s: f64,
+    /// Sampling time per primitive so far (s): how many more the time left can buy.
+    seconds_per_primitive: f64,
     /// The network multiply-adds of that sampling: the same, counted (`planner::Work`).
     pub inference_macs: u64,
 }
@@ -213,6 +216,7 @@ impl DiffusionSource<'_> {
     /// length). Samples that leave the state bounds are redrawn (a few rounds at most, so a
     /// model that rarely decodes gives fewer primitives rather than a hang).
     fn extend(&mut self, count: usize) {
+        let clock = Instant::now();
         let models = self.models;
         let batch = self.batches;
         self.batches += 1;
@@ -241,6 +245,9 @@ impl DiffusionSource<'_> {
         }
         keyed.sort_by(|a, b| a.0.total_cmp(&b.0));
         self.cache.extend(keyed.into_iter().map(|(_, p)| p));
+        self.seconds_per_primitive = self
+            .seconds_per_primitive
+            .max(clock.elapsed().as_secs_f64() / count.max(1) as f64);
     }
 }
 
@@ -249,9 +256,13 @@ impl DiffusionSource<'_> {
 const MAX_BATCHES: u64 = 16;
 
 impl PrimitiveSource for DiffusionSource<'_> {
-    fn primitives(&mut self, _iteration: usize, count: usize) -> Vec<Primitive> {
-        if count > self.cache.len() && self.batches < MAX_BATCHES {
-            self.extend(count - self.cache.len());
+    fn primitives(&mut self, _iteration: usize, count: usize, time_left_s: f64) -> Vec<Primitive> {
+        let affordable = 0.5 * time_left_s.max(0.0) / self.seconds_per_primitive.max(1e-9);
+        let wanted = count
+            .saturating_sub(self.cache.len())
+            .min(affordable as usize);
+        if wanted > 0 && self.batches < MAX_BATCHES {
+            self.extend(wanted);
         }
         self.cache[..count.min(self.cache.len())].to_vec()
     }

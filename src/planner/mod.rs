@@ -25,8 +25,10 @@ pub use work::{WORK_WEIGHTS_S, Work};
 
 /// Where the planner's primitives come from: "give me the primitives for iteration i".
 pub trait PrimitiveSource {
-    /// The primitives to search with in iteration `iteration`: at most `count` of them.
-    fn primitives(&mut self, iteration: usize, count: usize) -> Vec<Primitive>;
+    /// The primitives to search with in iteration `iteration`: at most `count` of them, and only
+    /// as many more as a source that makes them (a model's sampling) can make in about half of
+    /// `time_left_s`, so that making them cannot carry the loop past its time limit.
+    fn primitives(&mut self, iteration: usize, count: usize, time_left_s: f64) -> Vec<Primitive>;
 
     /// Time (s) the source took to get ready before the planning loop (a model's sampling; 0 for
     /// a library): a user waits for it too, so end-to-end durations add it.
@@ -54,7 +56,7 @@ impl LibrarySource {
 }
 
 impl PrimitiveSource for LibrarySource {
-    fn primitives(&mut self, _iteration: usize, count: usize) -> Vec<Primitive> {
+    fn primitives(&mut self, _iteration: usize, count: usize, _: f64) -> Vec<Primitive> {
         self.library.prefix(count).primitives
     }
 }
@@ -178,14 +180,18 @@ pub fn plan_observed(
     let (mut delta, mut c_max) = (params.delta, f64::INFINITY);
     let mut candidates = params.max_candidates as f64;
     let mut iteration = 0;
+    let time_left = || params.time_limit_s - clock.elapsed().as_secs_f64();
     loop {
-        let left = params.time_limit_s - clock.elapsed().as_secs_f64();
-        if left <= 0.0 {
+        if time_left() <= 0.0 {
             break;
         }
         let count = (params.primitives as f64 * params.primitives_rate.powi(iteration as i32))
             .min(1e9) as usize;
-        let mut primitives = source.primitives(iteration, count);
+        let mut primitives = source.primitives(iteration, count, time_left());
+        let left = time_left();
+        if left <= 0.0 {
+            break;
+        }
         primitives.extend(extracted.iter().cloned());
         let library = PrimitiveLibrary {
             robot: robot.name().to_string(),
@@ -233,10 +239,9 @@ pub fn plan_observed(
                 states: &path.states,
                 actions: &path.actions,
             });
-            let time_left = || (params.time_limit_s - clock.elapsed().as_secs_f64()).max(0.0);
             let mut trajopt = TrajoptParams {
                 method: params.trajopt.method,
-                time_limit_s: params.trajopt.time_limit_s.min(time_left()),
+                time_limit_s: params.trajopt.time_limit_s.min(time_left().max(0.0)),
                 ..Default::default()
             };
             // Only a repair cheaper than the best so far is of use, so the free-time phase may
