@@ -9,7 +9,8 @@ mod heuristic;
 mod index;
 
 use std::cmp::Ordering;
-use std::collections::{BinaryHeap, HashMap};
+use std::collections::BinaryHeap;
+use std::f64::consts::PI;
 use std::time::Instant;
 
 pub use heuristic::RoadmapHeuristic;
@@ -19,9 +20,9 @@ use rand::seq::SliceRandom;
 use serde::Serialize;
 
 use crate::primitive::PrimitiveLibrary;
-use crate::problem::Problem;
 use crate::problem::grid::floor_cell;
-use crate::robot::MAX_NX;
+use crate::problem::{Environment, Problem};
+use crate::robot::{MAX_NX, MetricTerm, Robot, wrap_angle};
 
 /// Parameters of one db-A* search.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -138,74 +139,172 @@ impl PartialOrd for Open {
     }
 }
 
-/// A hasher for grid cells: two integer coordinates mixed by a multiply.
-#[derive(Default, Clone, Copy)]
-struct CellHasher(u64);
-
-impl std::hash::Hasher for CellHasher {
-    fn finish(&self) -> u64 {
-        self.0
-    }
-    fn write(&mut self, bytes: &[u8]) {
-        for &b in bytes {
-            self.0 = (self.0.rotate_left(5) ^ u64::from(b)).wrapping_mul(0x51_7c_c1_b7_27_22_0a_95);
-        }
-    }
-    fn write_i64(&mut self, v: i64) {
-        self.0 = (self.0.rotate_left(5) ^ v as u64).wrapping_mul(0x51_7c_c1_b7_27_22_0a_95);
-    }
-}
-
 /// Nodes bucketed by position in square cells as wide as the largest position difference that
-/// can still be a duplicate, so a duplicate query looks at 3×3 cells only. Sparse (a hash map of
-/// the cells in use, on the unbounded grid anchored at the world origin), unlike the dense
-/// `MapGrid`s, with which it shares the cell of a point (`floor_cell`).
+/// can still be a duplicate, and by heading (the metric's first angle) in sectors as wide as the
+/// largest heading difference that can, so a duplicate query looks at 3×3×3 cells only: a car's
+/// nodes crowd the same positions at many headings, and a position-only grid made every query
+/// weigh hundreds of them. Dense over the map (a position outside it counts in the border cell,
+/// which keeps neighbours neighbours), each cell a list of entries in insertion order; an entry
+/// keeps a copy of its node's state (which a re-parented node keeps), so a query reads the grid
+/// alone. At most `MAX_DUPLICATE_CELLS` cells: larger maps get wider cells.
 struct DuplicateGrid {
     cell: f64,
-    cells: HashMap<(i64, i64), Vec<u32>, std::hash::BuildHasherDefault<CellHasher>>,
+    origin: [f64; 2],
+    /// Cells along x and y, and the heading's sectors over [−π, π) (1: not bucketed).
+    columns: usize,
+    rows: usize,
+    sectors: usize,
+    /// The heading's state component.
+    heading: usize,
+    /// Per cell, its first and last entry (index + 1; 0: empty).
+    first: Vec<u32>,
+    last: Vec<u32>,
+    entries: Vec<DuplicateEntry>,
+}
+
+/// Most cells of a `DuplicateGrid` (two u32 each).
+const MAX_DUPLICATE_CELLS: usize = 1 << 22;
+
+/// The weight of the position in `robot`'s distance (1 if it has no position term).
+fn position_weight(robot: &dyn Robot) -> f64 {
+    robot
+        .metric()
+        .iter()
+        .find_map(|t| match t {
+            MetricTerm::Position { weight, .. } => Some(*weight),
+            _ => None,
+        })
+        .unwrap_or(1.0)
+}
+
+/// A node in the duplicate grid: its id, whether it is a goal node, its state, and the next
+/// entry of its cell (index + 1; 0: none).
+struct DuplicateEntry {
+    id: u32,
+    goal: bool,
+    next: u32,
+    state: [f64; MAX_NX],
 }
 
 impl DuplicateGrid {
-    fn new(cell: f64) -> Self {
+    /// A grid over `env`'s map for duplicates within `radius` of `robot`'s distance.
+    fn new(robot: &dyn Robot, env: &Environment, radius: f64) -> Self {
+        let (heading, mut sectors) = robot
+            .metric()
+            .iter()
+            .find_map(|t| match *t {
+                MetricTerm::Angle { index, weight, .. } if weight > 0.0 => {
+                    // Sectors at least radius / weight wide; fewer than 3 would not be neighbours.
+                    let n = (2.0 * PI * weight / radius).floor();
+                    Some((index, if n >= 3.0 { n.min(64.0) as usize } else { 1 }))
+                }
+                _ => None,
+            })
+            .unwrap_or((0, 1));
+        let extent = [env.max[0] - env.min[0], env.max[1] - env.min[1]];
+        let mut cell = (radius / position_weight(robot)).max(1e-3);
+        let count = |cell: f64, e: f64| ((e / cell).floor().max(0.0) as usize).saturating_add(1);
+        while count(cell, extent[0])
+            .saturating_mul(count(cell, extent[1]))
+            .saturating_mul(sectors)
+            > MAX_DUPLICATE_CELLS
+        {
+            if sectors > 1 {
+                sectors = 1;
+            } else {
+                cell *= 2.0;
+            }
+        }
+        let (columns, rows) = (count(cell, extent[0]), count(cell, extent[1]));
+        let cells = columns * rows * sectors;
         DuplicateGrid {
             cell,
-            cells: HashMap::default(),
+            origin: env.min,
+            columns,
+            rows,
+            sectors,
+            heading,
+            first: vec![0; cells],
+            last: vec![0; cells],
+            entries: Vec::new(),
         }
     }
 
-    fn key(&self, s: &[f64]) -> (i64, i64) {
+    /// The cell coordinates of `s` (clamped to the map).
+    fn coordinates(&self, s: &[f64]) -> (usize, usize, usize) {
+        let along =
+            |v: f64, o: f64, n: usize| (floor_cell(v - o, self.cell).max(0.0) as usize).min(n - 1);
+        let sector = if self.sectors == 1 {
+            0
+        } else {
+            let unit = (wrap_angle(s[self.heading]) + PI) / (2.0 * PI);
+            ((unit * self.sectors as f64).floor().max(0.0) as usize).min(self.sectors - 1)
+        };
         (
-            floor_cell(s[0], self.cell) as i64,
-            floor_cell(s[1], self.cell) as i64,
+            along(s[0], self.origin[0], self.columns),
+            along(s[1], self.origin[1], self.rows),
+            sector,
         )
     }
 
-    fn insert(&mut self, s: &[f64], id: u32) {
-        self.cells.entry(self.key(s)).or_default().push(id);
+    fn index(&self, x: usize, y: usize, a: usize) -> usize {
+        (y * self.columns + x) * self.sectors + a
     }
 
-    /// The first node of the same kind (goal or not) near `s` for which `close` holds; a cheap
-    /// position test comes first.
-    fn find(
-        &self,
-        nodes: &[Node],
-        s: &[f64],
-        goal: bool,
-        close: impl Fn(&[f64]) -> bool,
-    ) -> Option<u32> {
-        let (cx, cy) = self.key(s);
+    fn insert(&mut self, s: &[f64; MAX_NX], id: u32, goal: bool) {
+        let (x, y, a) = self.coordinates(s);
+        let c = self.index(x, y, a);
+        self.entries.push(DuplicateEntry {
+            id,
+            goal,
+            next: 0,
+            state: *s,
+        });
+        let e = self.entries.len() as u32;
+        match self.last[c] {
+            0 => self.first[c] = e,
+            tail => self.entries[tail as usize - 1].next = e,
+        }
+        self.last[c] = e;
+    }
+
+    /// The first node of the same kind (goal or not) near `s` for which `close` holds, in the
+    /// order of a position-only grid: position cells in turn, the oldest node first within
+    /// one (ids grow along each cell's list). A cheap position test comes first.
+    fn find(&self, s: &[f64], goal: bool, close: impl Fn(&[f64]) -> bool) -> Option<u32> {
+        let (x, y, a) = self.coordinates(s);
+        let sectors = if self.sectors == 1 {
+            [0, 0, 0]
+        } else {
+            let n = self.sectors;
+            [(a + n - 1) % n, a, (a + 1) % n]
+        };
+        let sectors = &sectors[..if self.sectors == 1 { 1 } else { 3 }];
         let reach2 = self.cell * self.cell;
-        for dx in -1..=1 {
-            for dy in -1..=1 {
-                let Some(list) = self.cells.get(&(cx + dx, cy + dy)) else {
-                    continue;
-                };
-                for &id in list {
-                    let o = &nodes[id as usize];
-                    let (ex, ey) = (o.state[0] - s[0], o.state[1] - s[1]);
-                    if o.goal == goal && ex * ex + ey * ey <= reach2 && close(&o.state[..s.len()]) {
-                        return Some(id);
+        let near = |c: usize, n: usize| c.saturating_sub(1)..=(c + 1).min(n - 1);
+        for cx in near(x, self.columns) {
+            for cy in near(y, self.rows) {
+                let mut first: Option<u32> = None;
+                for &ca in sectors {
+                    let mut e = self.first[self.index(cx, cy, ca)];
+                    while e != 0 {
+                        let o = &self.entries[e as usize - 1];
+                        if first.is_some_and(|f| o.id >= f) {
+                            break;
+                        }
+                        let (ex, ey) = (o.state[0] - s[0], o.state[1] - s[1]);
+                        if o.goal == goal
+                            && ex * ex + ey * ey <= reach2
+                            && close(&o.state[..s.len()])
+                        {
+                            first = Some(o.id);
+                            break;
+                        }
+                        e = o.next;
                     }
+                }
+                if first.is_some() {
+                    return first;
                 }
             }
         }
@@ -242,15 +341,8 @@ pub fn search(
     let delta = params.delta;
     let merge_radius = (1.0 - params.alpha) * delta;
     let apply_radius = params.alpha * delta;
-    let position_weight = robot
-        .metric()
-        .iter()
-        .find_map(|t| match t {
-            crate::robot::MetricTerm::Position { weight, .. } => Some(*weight),
-            _ => None,
-        })
-        .unwrap_or(1.0);
-    let mut grid = DuplicateGrid::new((merge_radius / position_weight).max(1e-3));
+    let position_weight = position_weight(robot);
+    let mut grid = DuplicateGrid::new(robot, problem.environment(), merge_radius);
     let env = &problem.environment();
     let roadmap = RoadmapHeuristic::new(
         problem,
@@ -282,7 +374,7 @@ pub fn search(
         closed: false,
         goal: false,
     });
-    grid.insert(&start, 0);
+    grid.insert(&start, 0, false);
     open.push(Open {
         f: params.heuristic_weight * heuristic(&start[..nx]),
         g: 0.0,
@@ -358,7 +450,7 @@ pub fn search(
             }
             // Duplicate detection within (1−α)·δ, before paying for collision checks.
             stats.nn_queries += 1;
-            let duplicate = grid.find(&nodes, &state[..nx], goal_inside, |o| {
+            let duplicate = grid.find(&state[..nx], goal_inside, |o| {
                 robot.distance(o, &state[..nx]) <= merge_radius
             });
             if let Some(other) = duplicate
@@ -398,7 +490,7 @@ pub fn search(
                 None => {
                     nodes.push(new);
                     let nid = (nodes.len() - 1) as u32;
-                    grid.insert(&state, nid);
+                    grid.insert(&state, nid, goal_inside);
                     nid
                 }
             };
@@ -460,5 +552,66 @@ fn extract(
         states,
         actions,
         cost: nodes[goal as usize].g,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use rand::{RngExt, SeedableRng};
+
+    use super::*;
+    use crate::robot::robot_by_name;
+
+    /// A duplicate query finds a node exactly when a scan of all nodes finds one within the
+    /// radius (of the same kind), across the heading's seam at ±π and for positions off the
+    /// map, and the one it returns is within the radius.
+    #[test]
+    fn duplicate_queries_agree_with_a_scan_across_the_seam_and_off_the_map() {
+        for name in ["unicycle1_v0", "unicycle2_v0", "car1_v0"] {
+            let robot = robot_by_name(name).unwrap();
+            let nx = robot.nx();
+            let env = Environment {
+                min: [0.0, 0.0],
+                max: [3.0, 2.0],
+                obstacles: Vec::new(),
+            };
+            let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(5);
+            let sample = |rng: &mut rand_chacha::ChaCha8Rng| {
+                let mut s = [0.0; MAX_NX];
+                s[0] = rng.random_range(-0.3..3.3);
+                s[1] = rng.random_range(-0.3..2.3);
+                for v in &mut s[2..nx] {
+                    *v = rng.random_range(-PI..PI);
+                }
+                if rng.random_bool(0.3) {
+                    s[2] = if rng.random_bool(0.5) { 3.13 } else { -3.13 };
+                }
+                s
+            };
+            let radius = 0.3;
+            let mut grid = DuplicateGrid::new(robot.as_ref(), &env, radius);
+            assert!(grid.sectors >= 3, "{name}: the heading is bucketed");
+            let mut nodes: Vec<([f64; MAX_NX], bool)> = Vec::new();
+            for id in 0..3000 {
+                let s = sample(&mut rng);
+                let goal = rng.random_bool(0.1);
+                grid.insert(&s, id, goal);
+                nodes.push((s, goal));
+            }
+            let close = |a: &[f64], b: &[f64]| robot.distance(a, b) <= radius;
+            for _ in 0..500 {
+                let q = sample(&mut rng);
+                let goal = rng.random_bool(0.1);
+                let found = grid.find(&q[..nx], goal, |o| close(o, &q[..nx]));
+                let any = nodes
+                    .iter()
+                    .any(|(s, g)| *g == goal && close(&s[..nx], &q[..nx]));
+                assert_eq!(found.is_some(), any, "{name} q={q:?}");
+                if let Some(id) = found {
+                    let (s, g) = nodes[id as usize];
+                    assert!(g == goal && close(&s[..nx], &q[..nx]), "{name}");
+                }
+            }
+        }
     }
 }
