@@ -136,6 +136,17 @@ fn tiny_training_checkpoints_resumes_and_feeds_the_planner() {
         .source(&problem, 100, 3)
         .primitives(0, 500, f64::INFINITY);
     assert!(primitives == again, "same seed, same samples");
+    // The lengths sample in parallel: one thread gives the same primitives.
+    let one_thread = rayon::ThreadPoolBuilder::new()
+        .num_threads(1)
+        .build()
+        .unwrap()
+        .install(|| {
+            models
+                .source(&problem, 100, 3)
+                .primitives(0, 500, f64::INFINITY)
+        });
+    assert!(primitives == one_thread, "the same samples on one thread");
     // An iteration that needs more than was sampled before the loop samples the rest then,
     // keeping what earlier iterations saw as its prefix.
     let mut lazy = models.source(&problem, 100, 3);

@@ -9,6 +9,7 @@ use std::time::Instant;
 use anyhow::Context;
 use rand::RngExt;
 use rand_chacha::ChaCha8Rng;
+use rayon::prelude::*;
 
 use super::TrainConfig;
 use super::layout::{Condition, ProblemFeatures, condition_len, decode_sample, sample_len};
@@ -220,23 +221,32 @@ impl DiffusionSource<'_> {
         let models = self.models;
         let batch = self.batches;
         self.batches += 1;
-        let mut keyed: Vec<(f64, Primitive)> = Vec::with_capacity(count);
         let mut order_rng = rng_for(derive_seed(self.seed, &[u64::MAX, batch]), 0);
-        for (slot, (length, model, fraction)) in models.models.iter().enumerate() {
-            let wanted = (fraction * count as f64).round() as usize;
-            let mut rng = rng_for(derive_seed(self.seed, &[slot as u64, batch]), 0);
-            let decoded = models.sample_decoded(
-                model,
-                *length,
-                &self.features,
-                wanted,
-                &mut rng,
-                &mut self.macs,
-            );
-            // Ordered like the baseline library (greedy max-min dispersion), so that the first
-            // n_i cover the model's support instead of repeating its modes; a stratified key
-            // (k + u)/n per length then makes every prefix of the sorted batch a mix.
-            let ordered = order_by_dispersion(models.robot.as_ref(), decoded, wanted);
+        // The lengths' models sample at once, one thread each where cores are free (each has its
+        // own random streams, so the result does not depend on the threads).
+        let features = &self.features;
+        let per_length: Vec<(Vec<Primitive>, u64)> = models
+            .models
+            .par_iter()
+            .enumerate()
+            .map(|(slot, (length, model, fraction))| {
+                let wanted = (fraction * count as f64).round() as usize;
+                let mut rng = rng_for(derive_seed(self.seed, &[slot as u64, batch]), 0);
+                let mut macs = 0;
+                let decoded =
+                    models.sample_decoded(model, *length, features, wanted, &mut rng, &mut macs);
+                // Ordered like the baseline library (greedy max-min dispersion), so that the
+                // first n_i cover the model's support instead of repeating its modes.
+                (
+                    order_by_dispersion(models.robot.as_ref(), decoded, wanted),
+                    macs,
+                )
+            })
+            .collect();
+        let mut keyed: Vec<(f64, Primitive)> = Vec::with_capacity(count);
+        for (ordered, macs) in per_length {
+            self.macs += macs;
+            // A stratified key (k + u)/n per length makes every prefix of the sorted batch a mix.
             let n = ordered.len();
             for (k, primitive) in ordered.into_iter().enumerate() {
                 let key = (k as f64 + order_rng.random::<f64>()) / n as f64;
