@@ -149,6 +149,7 @@ impl PartialOrd for Open {
 /// alone. At most `MAX_DUPLICATE_CELLS` cells: larger maps get wider cells.
 struct DuplicateGrid {
     cell: f64,
+    /// The cell coordinates of the map's min corner.
     origin: [f64; 2],
     /// Cells along x and y, and the heading's sectors over [−π, π) (1: not bucketed).
     columns: usize,
@@ -201,11 +202,15 @@ impl DuplicateGrid {
                 _ => None,
             })
             .unwrap_or((0, 1));
-        let extent = [env.max[0] - env.min[0], env.max[1] - env.min[1]];
         let mut cell = (radius / position_weight(robot)).max(1e-3);
-        let count = |cell: f64, e: f64| ((e / cell).floor().max(0.0) as usize).saturating_add(1);
-        while count(cell, extent[0])
-            .saturating_mul(count(cell, extent[1]))
+        // Cells of the grid anchored at the world origin, where the position-only grid had them
+        // (so that a query answers with the same node): the map's from its min to its max.
+        let span = |cell: f64, i: usize| {
+            let cells = floor_cell(env.max[i], cell) - floor_cell(env.min[i], cell);
+            (cells.max(0.0) as usize).saturating_add(1)
+        };
+        while span(cell, 0)
+            .saturating_mul(span(cell, 1))
             .saturating_mul(sectors)
             > MAX_DUPLICATE_CELLS
         {
@@ -215,11 +220,11 @@ impl DuplicateGrid {
                 cell *= 2.0;
             }
         }
-        let (columns, rows) = (count(cell, extent[0]), count(cell, extent[1]));
+        let (columns, rows) = (span(cell, 0), span(cell, 1));
         let cells = columns * rows * sectors;
         DuplicateGrid {
             cell,
-            origin: env.min,
+            origin: env.min.map(|m| floor_cell(m, cell)),
             columns,
             rows,
             sectors,
@@ -232,8 +237,9 @@ impl DuplicateGrid {
 
     /// The cell coordinates of `s` (clamped to the map).
     fn coordinates(&self, s: &[f64]) -> (usize, usize, usize) {
-        let along =
-            |v: f64, o: f64, n: usize| (floor_cell(v - o, self.cell).max(0.0) as usize).min(n - 1);
+        let along = |v: f64, o: f64, n: usize| {
+            ((floor_cell(v, self.cell) - o).max(0.0) as usize).min(n - 1)
+        };
         let sector = if self.sectors == 1 {
             0
         } else {
@@ -564,22 +570,22 @@ mod tests {
 
     /// A duplicate query finds a node exactly when a scan of all nodes finds one within the
     /// radius (of the same kind), across the heading's seam at ±π and for positions off the
-    /// map, and the one it returns is within the radius.
+    /// map (whose corner is off the origin), and the one it returns is within the radius.
     #[test]
     fn duplicate_queries_agree_with_a_scan_across_the_seam_and_off_the_map() {
         for name in ["unicycle1_v0", "unicycle2_v0", "car1_v0"] {
             let robot = robot_by_name(name).unwrap();
             let nx = robot.nx();
             let env = Environment {
-                min: [0.0, 0.0],
-                max: [3.0, 2.0],
+                min: [-1.3, 0.7],
+                max: [1.7, 2.7],
                 obstacles: Vec::new(),
             };
             let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(5);
             let sample = |rng: &mut rand_chacha::ChaCha8Rng| {
                 let mut s = [0.0; MAX_NX];
-                s[0] = rng.random_range(-0.3..3.3);
-                s[1] = rng.random_range(-0.3..2.3);
+                s[0] = rng.random_range(-1.6..2.0);
+                s[1] = rng.random_range(0.4..3.0);
                 for v in &mut s[2..nx] {
                     *v = rng.random_range(-PI..PI);
                 }
