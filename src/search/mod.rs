@@ -279,13 +279,9 @@ impl DuplicateGrid {
     /// one (ids grow along each cell's list). A cheap position test comes first.
     fn find(&self, s: &[f64], goal: bool, close: impl Fn(&[f64]) -> bool) -> Option<u32> {
         let (x, y, a) = self.coordinates(s);
-        let sectors = if self.sectors == 1 {
-            [0, 0, 0]
-        } else {
-            let n = self.sectors;
-            [(a + n - 1) % n, a, (a + 1) % n]
-        };
-        let sectors = &sectors[..if self.sectors == 1 { 1 } else { 3 }];
+        let n = self.sectors;
+        let around = [(a + n - 1) % n, a, (a + 1) % n];
+        let sectors = if n == 1 { &around[1..2] } else { &around[..] };
         let reach2 = self.cell * self.cell;
         let near = |c: usize, n: usize| c.saturating_sub(1)..=(c + 1).min(n - 1);
         for cx in near(x, self.columns) {
