@@ -5,7 +5,7 @@ mod common;
 
 use common::{CANONICAL, SAFETY_NET_S, dbtrain, dbtrain_ok, library_path, problem_path, scratch};
 use dbtrain::check::{CheckOptions, check_trajectory};
-use dbtrain::planner::{LibrarySource, PlannerParams, default_params, plan};
+use dbtrain::planner::{IterationReport, LibrarySource, PlannerParams, default_params, plan};
 use dbtrain::primitive::load_library;
 use dbtrain::problem::{Problem, Solution};
 
@@ -101,36 +101,56 @@ fn the_anytime_list_improves_and_every_entry_is_feasible() {
     );
 }
 
-/// Iterations of the test below: on car1_v0/bugtrap_0 (seed 0) the first solution comes in the
+/// Iterations of the tests below: on car1_v0/bugtrap_0 (seed 0) the first solution comes in the
 /// first, and the later ones repair 20–22 s search results after an 18.8–18.9 s solution.
 const CAPPED_ITERATIONS: usize = 4;
 
-#[test]
-fn a_repair_after_the_first_solution_is_no_longer_than_the_best_so_far() {
-    // Left free, the car's free-time phase turns search results into longer repairs that can
-    // never improve on the best solution (3 s parallel-parking searches became 6–14 s repairs
-    // after a 5.7 s solution); only a cheaper repair is of use, so none is longer than the best
-    // so far (to within the one step that resampling to dt may add).
+/// The repairs of a car1_v0/bugtrap_0 run after its first solution, each with the best cost
+/// before it, the room the planner gave it (the cap as a multiple of that best) and dt.
+fn repairs_after_the_first(shorten: bool) -> (Vec<(usize, f64, f64)>, f64, f64) {
     let problem = Problem::load(&problem_path("car1_v0", "bugtrap_0")).unwrap();
-    let params = budgeted("car1_v0", CAPPED_ITERATIONS);
+    let mut params = budgeted("car1_v0", CAPPED_ITERATIONS);
+    params.trajopt.shorten = shorten;
+    let room = if shorten {
+        1.0 + params.c_max_slack
+    } else {
+        1.0
+    };
     let outcome = run(&problem, "car1_v0", &params, 0);
-    let dt = problem.robot.dt();
     let mut best = f64::INFINITY;
-    let mut capped = 0;
+    let mut repairs = Vec::new();
     for it in &outcome.iterations {
         if let Some(cost) = it.repaired_cost {
             if best.is_finite() {
-                capped += 1;
-                assert!(
-                    cost <= best + dt + 1e-9,
-                    "iteration {}: a {cost:.1} s repair after a {best:.1} s solution",
-                    it.iteration
-                );
+                repairs.push((it.iteration, cost, best));
             }
             best = best.min(it.shortened_cost.unwrap_or(cost));
         }
     }
-    assert!(capped >= 2, "repairs after the first solution: {capped}");
+    (repairs, room, problem.robot.dt())
+}
+
+#[test]
+fn a_repair_after_the_first_solution_is_no_longer_than_its_room() {
+    // Left free, the car's free-time phase turns search results into longer repairs that can
+    // never improve on the best solution (3 s parallel-parking searches became 6–14 s repairs
+    // after a 5.7 s solution); only a cheaper repair is of use, so none is longer than the best
+    // so far, or than the search's bound c_max·(1 + slack) when the shortening follows (to
+    // within the one step that resampling to dt may add).
+    for shorten in [false, true] {
+        let (repairs, room, dt) = repairs_after_the_first(shorten);
+        for &(iteration, cost, best) in &repairs {
+            assert!(
+                cost <= room * best + dt + 1e-9,
+                "shorten {shorten}, iteration {iteration}: a {cost:.1} s repair after a \
+                 {best:.1} s solution"
+            );
+        }
+        assert!(
+            repairs.len() >= 2,
+            "repairs after the first solution: {repairs:?}"
+        );
+    }
 }
 
 /// Iterations of the test below: on unicycle1_v0/kink_0 (seed 0, no shortening) the searches of
@@ -172,6 +192,53 @@ fn a_search_that_finds_no_path_makes_the_next_one_wider() {
             .iter()
             .all(|it| it.candidates == params.max_candidates),
         "candidates_growth = 1 keeps the width"
+    );
+}
+
+/// Iterations of the test below: on car1_v0/parallelpark_0 (seed 0, searches pruned at the best
+/// cost itself) the searches after the first solution find no path now and then.
+const REDRAWN_DELTA_ITERATIONS: usize = 8;
+
+#[test]
+fn a_search_over_every_primitive_that_finds_no_path_draws_delta_anew() {
+    // With every applicable primitive tried and δ kept, the next search would fail the same
+    // way; it gets a δ drawn from [δ_min, δ₀] instead. A narrower search that failed keeps δ
+    // (it is widened instead).
+    let problem = Problem::load(&problem_path("car1_v0", "parallelpark_0")).unwrap();
+    let mut params = budgeted("car1_v0", REDRAWN_DELTA_ITERATIONS);
+    params.trajopt.shorten = false;
+    params.max_candidates = usize::MAX / 4;
+    (params.delta, params.delta_factor, params.delta_min) = (0.5, 0.5, 0.05);
+    params.c_max_slack = 0.0;
+    let outcome = run(&problem, "car1_v0", &params, 0);
+    let its = &outcome.iterations;
+    let mut redrawn = 0;
+    for pair in its.windows(2) {
+        let (before, after) = (&pair[0], &pair[1]);
+        if before.search_cost.is_some() {
+            let shrunk = (before.delta * params.delta_factor).max(params.delta_min);
+            assert_eq!(after.delta, shrunk, "iteration {}", after.iteration);
+        } else {
+            assert!(
+                before.candidates >= before.primitives,
+                "every primitive was tried"
+            );
+            assert!(
+                (params.delta_min..=params.delta).contains(&after.delta),
+                "iteration {}: δ = {}",
+                after.iteration,
+                after.delta
+            );
+            redrawn += 1;
+        }
+    }
+    assert!(redrawn >= 1, "no search failed: {its:?}");
+    let again = run(&problem, "car1_v0", &params, 0);
+    let deltas = |its: &[IterationReport]| its.iter().map(|it| it.delta).collect::<Vec<_>>();
+    assert_eq!(
+        deltas(its),
+        deltas(&again.iterations),
+        "the seed fixes the draws"
     );
 }
 

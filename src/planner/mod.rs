@@ -7,6 +7,7 @@
 
 use std::time::Instant;
 
+use rand::RngExt;
 use serde::Serialize;
 
 use crate::primitive::{Primitive, PrimitiveLibrary, cut_into_pieces};
@@ -227,6 +228,13 @@ pub fn plan_observed(
             cost: None,
         };
         if found.solution.is_none() {
+            if search_params.max_candidates >= library.len() {
+                // Every applicable primitive was tried: with the same δ the next search would
+                // fail the same way. A δ drawn anew from [δ_min, δ₀] gives it other paths to
+                // find and the optimizer other guesses to repair (the car's parallel parking
+                // otherwise spends 8 of its 10 s repeating one failed search).
+                delta = rng.random_range(params.delta_min..=params.delta);
+            }
             // No further than the whole library (which may still grow).
             candidates = (candidates * params.candidates_growth).min(library.len() as f64);
         }
@@ -246,10 +254,18 @@ pub fn plan_observed(
             };
             // Only a repair cheaper than the best so far is of use, so the free-time phase may
             // not lengthen the path beyond c_max: left the room, it settles in slow local
-            // optima 2–4× the search's duration (the car's parallel parking).
+            // optima 2–4× the search's duration (the car's parallel parking). A repair that is
+            // shortened afterwards may come out as long as the search's own bound,
+            // c_max·(1 + slack): the shortening brings many of those under c_max.
             let search_cost = path.actions.len() as f64 * dt;
             let (lowest, highest) = trajopt.time_scale_bounds;
-            let cap = (c_max / search_cost).clamp(lowest, highest);
+            let shortened = params.trajopt.shorten && !params.stop_after_first;
+            let room = if shortened {
+                1.0 + params.c_max_slack
+            } else {
+                1.0
+            };
+            let cap = (room * c_max / search_cost).clamp(lowest, highest);
             trajopt.time_scale_bounds.1 = cap;
             trajopt.initial_time_scale = trajopt.initial_time_scale.min(cap);
             if c_max.is_finite() {

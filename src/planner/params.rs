@@ -22,7 +22,8 @@ pub struct PlannerParams {
     pub primitives_rate: f64,
     /// Discontinuity bound of the first iteration, δ₀.
     pub delta: f64,
-    /// δ_{i+1} = δ_i·delta_factor after a search that found a path (kept when it found none).
+    /// δ_{i+1} = δ_i·delta_factor after a search that found a path; kept when it found none,
+    /// unless that search tried every applicable primitive: then δ is drawn anew in [δ_min, δ₀].
     pub delta_factor: f64,
     /// δ never drops below this.
     pub delta_min: f64,

@@ -670,9 +670,9 @@ const LENGTHENED: f64 = 1.1;
 const MAX_REOPTIMIZATIONS: usize = 3;
 /// The shares of its steps that `shorten` compresses a feasible result to, in turn: the next
 /// after each failed attempt.
-const SHORTENINGS: [f64; 3] = [0.85, 0.95, 0.98];
+const SHORTENINGS: [f64; 4] = [0.85, 0.95, 0.98, 0.99];
 /// Most shortening attempts on one trajectory.
-const MAX_SHORTENING_ATTEMPTS: usize = 5;
+const MAX_SHORTENING_ATTEMPTS: usize = 7;
 /// Gauss–Newton steps (augmented Lagrangian) of one shortening attempt: a compressed guess that
 /// is repairable is repaired within them on the corpus; the rest are given up.
 const SHORTENING_NEWTON_STEPS: usize = 100;
