@@ -173,7 +173,8 @@ pub struct PlannerOverrides {
     /// Discontinuity bound of the first iteration, δ₀.
     #[arg(long, value_name = "D")]
     pub delta: Option<f64>,
-    /// δ shrinks by this factor after each search that finds a path.
+    /// δ shrinks by this factor after each search that finds a path (after one over every
+    /// applicable primitive that finds none, δ is drawn anew in [δ_min, δ₀]).
     #[arg(long, value_name = "F")]
     pub delta_factor: Option<f64>,
     /// δ never drops below this.
