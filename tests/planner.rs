@@ -111,11 +111,7 @@ fn repairs_after_the_first(shorten: bool) -> (Vec<(usize, f64, f64)>, f64, f64) 
     let problem = Problem::load(&problem_path("car1_v0", "bugtrap_0")).unwrap();
     let mut params = budgeted("car1_v0", CAPPED_ITERATIONS);
     params.trajopt.shorten = shorten;
-    let room = if shorten {
-        1.0 + params.c_max_slack
-    } else {
-        1.0
-    };
+    let room = params.repair_room();
     let outcome = run(&problem, "car1_v0", &params, 0);
     let mut best = f64::INFINITY;
     let mut repairs = Vec::new();
@@ -202,8 +198,8 @@ const REDRAWN_DELTA_ITERATIONS: usize = 8;
 #[test]
 fn a_search_over_every_primitive_that_finds_no_path_draws_delta_anew() {
     // With every applicable primitive tried and δ kept, the next search would fail the same
-    // way; it gets a δ drawn from [δ_min, δ₀] instead. A narrower search that failed keeps δ
-    // (it is widened instead).
+    // way; it gets a δ drawn from [δ_min, δ₀] instead (every search here is as wide as the
+    // library; a narrower one that fails is widened, see the test above).
     let problem = Problem::load(&problem_path("car1_v0", "parallelpark_0")).unwrap();
     let mut params = budgeted("car1_v0", REDRAWN_DELTA_ITERATIONS);
     params.trajopt.shorten = false;

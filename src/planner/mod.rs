@@ -259,13 +259,7 @@ pub fn plan_observed(
             // c_max·(1 + slack): the shortening brings many of those under c_max.
             let search_cost = path.actions.len() as f64 * dt;
             let (lowest, highest) = trajopt.time_scale_bounds;
-            let shortened = params.trajopt.shorten && !params.stop_after_first;
-            let room = if shortened {
-                1.0 + params.c_max_slack
-            } else {
-                1.0
-            };
-            let cap = (room * c_max / search_cost).clamp(lowest, highest);
+            let cap = (params.repair_room() * c_max / search_cost).clamp(lowest, highest);
             trajopt.time_scale_bounds.1 = cap;
             trajopt.initial_time_scale = trajopt.initial_time_scale.min(cap);
             if c_max.is_finite() {

@@ -109,6 +109,17 @@ impl PlannerParams {
         Ok(params)
     }
 
+    /// How long a repair after the first solution may come out, as a multiple of the best cost
+    /// so far: 1 + c_max_slack (the search's own bound) when the shortening follows, which
+    /// brings many such repairs under the best; else 1, since a longer repair is of no use.
+    pub fn repair_room(&self) -> f64 {
+        if self.trajopt.shorten && !self.stop_after_first {
+            1.0 + self.c_max_slack
+        } else {
+            1.0
+        }
+    }
+
     /// Checks the ranges; the error names `file` and the field.
     pub fn validate(&self, file: &str) -> Result<(), InputError> {
         let bad = |field: &str, message: &str| Err(InputError::field(file, field, message));
