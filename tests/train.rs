@@ -504,3 +504,45 @@ fn a_resumed_run_whose_validation_set_changed_rescores_its_best_epoch() {
         assert_eq!(rescored[field], reference[field], "{field}");
     }
 }
+
+#[test]
+fn a_resumed_run_with_another_cache_factor_rescores_its_best_epoch() {
+    // The score depends on how many primitives are sampled before the loop: a run resumed with
+    // another `[sampling] cache_factor` scores its kept best epoch again under it, and one
+    // resumed with the same keeps the best score it has.
+    let dir = scratch("train_cache_factor");
+    let (_, config) = tiny_dataset_and_config(&dir);
+    let run = dir.join("run");
+    train(&config, &run, false).unwrap();
+    let state_path = run.join("state.json");
+    let read_state = || -> serde_json::Value {
+        serde_json::from_str(&std::fs::read_to_string(&state_path).unwrap()).unwrap()
+    };
+    // An unbeatable stale score, and a state from before the factor was recorded.
+    let mut state = read_state();
+    state["best_score"] = serde_json::json!(100.0);
+    state.as_object_mut().unwrap().remove("best_cache_factor");
+    std::fs::write(&state_path, state.to_string()).unwrap();
+
+    let mut longer = config.clone();
+    longer.training.epochs = config.training.epochs + 2;
+    train(&longer, &run, false).unwrap();
+    assert_eq!(read_state()["best_score"], serde_json::json!(100.0));
+    assert_eq!(
+        read_state()["best_cache_factor"],
+        serde_json::json!(config.sampling.cache_factor)
+    );
+
+    let mut resampled = longer.clone();
+    resampled.training.epochs += 2;
+    resampled.sampling.cache_factor = config.sampling.cache_factor + 1;
+    let summary = train(&resampled, &run, false).unwrap();
+    assert_eq!(summary.epochs, resampled.training.epochs);
+    let state = read_state();
+    let best = state["best_score"].as_f64().unwrap();
+    assert!(best < 100.0, "rescored: {best}");
+    assert_eq!(
+        state["best_cache_factor"],
+        serde_json::json!(resampled.sampling.cache_factor)
+    );
+}

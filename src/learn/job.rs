@@ -197,16 +197,18 @@ fn ensure_dataset(config: &TrainConfig) -> anyhow::Result<DatasetConfig> {
     Ok(dataset)
 }
 
-/// A resumed run whose validation set changed since its best epoch was scored (the planner
-/// defaults, say, after an upgrade): the baseline has been run again on it, and the best
-/// epoch's models are scored again against that, so that later epochs compete with it on the
-/// same terms. The earlier epochs' scores in the metrics stay as they were measured.
+/// A resumed run whose best epoch was scored on other terms — its validation set changed (the
+/// planner defaults, say, after an upgrade; the baseline has been run again on it), or the
+/// sampling did (`why` says which): the best epoch's models are scored again, so that later
+/// epochs compete with it on the same terms. The earlier epochs' scores in the metrics stay as
+/// they were measured.
 fn rescore_best(
     state: &mut State,
     run: &Path,
     validation: &Validation,
     baseline: &[Trial],
     robot: Arc<dyn Robot>,
+    why: &str,
 ) -> anyhow::Result<()> {
     let old_baseline = state.baseline_score;
     state.baseline_score = score(baseline, baseline);
@@ -220,7 +222,7 @@ fn rescore_best(
     });
     let rescored = score(&trials, baseline);
     progress::note(format_args!(
-        "{}: the validation set changed since this run's best epoch ({best}) was scored (the dataset's instance parameters or the planner defaults): the baseline ran again and scores {:.2} (was {old_baseline:.2}); epoch {best} scores {rescored:.2} against it (was {:.2}), and later epochs compete with that",
+        "{}: {why} since this run's best epoch ({best}) was scored: the baseline scores {:.2} (was {old_baseline:.2}); epoch {best} scores {rescored:.2} against it (was {:.2}), and later epochs compete with that",
         run.display(),
         state.baseline_score,
         state.best_score.unwrap_or(f64::NAN),
@@ -237,12 +239,15 @@ pub fn train(config: &TrainConfig, run: &Path, progress: bool) -> anyhow::Result
     std::fs::create_dir_all(&run).with_context(|| format!("cannot create {}", run.display()))?;
     let state_path = run.join("state.json");
     let resuming = state_path.exists();
+    let mut old_cache_factor = None;
     if resuming {
         let mut old = TrainConfig::load(&run.join("config.toml"))?;
         old.training.epochs = config.training.epochs;
+        old_cache_factor = Some(old.sampling.cache_factor);
+        old.sampling.cache_factor = config.sampling.cache_factor;
         if &old != config {
             anyhow::bail!(
-                "{} holds a run with a different config (only training.epochs may change); choose another name or remove it",
+                "{} holds a run with a different config (only training.epochs and sampling.cache_factor may change); choose another name or remove it",
                 run.display()
             );
         }
@@ -253,9 +258,14 @@ pub fn train(config: &TrainConfig, run: &Path, progress: bool) -> anyhow::Result
     )?;
     if resuming {
         // Nothing to train: done without the dataset (which a shipped run does not carry).
-        let state: State = serde_json::from_str(&read_text(&state_path)?)
+        let mut state: State = serde_json::from_str(&read_text(&state_path)?)
             .with_context(|| format!("{}: unreadable progress file", state_path.display()))?;
         if state.epoch >= config.training.epochs {
+            if state.best_cache_factor.is_none() {
+                // config.toml now names the new factor: keep the one the best was scored with.
+                state.best_cache_factor = old_cache_factor;
+                write_atomic(&state_path, serde_json::to_string(&state)?.as_bytes())?;
+            }
             return Ok(TrainSummary {
                 run,
                 epochs: state.epoch,
@@ -282,8 +292,16 @@ pub fn train(config: &TrainConfig, run: &Path, progress: bool) -> anyhow::Result
             ..Default::default()
         }
     };
-    if resuming && replaced {
-        rescore_best(&mut state, &run, &validation, &baseline, robot.clone())?;
+    let scored_cache_factor = state.best_cache_factor.or(old_cache_factor);
+    let resampled = scored_cache_factor.is_some_and(|f| f != config.sampling.cache_factor);
+    state.best_cache_factor = Some(config.sampling.cache_factor);
+    if resuming && (replaced || resampled) {
+        let why = if replaced {
+            "the validation set changed (the dataset's instance parameters or the planner defaults; the baseline ran again)"
+        } else {
+            "sampling.cache_factor changed"
+        };
+        rescore_best(&mut state, &run, &validation, &baseline, robot.clone(), why)?;
         // Committed at once: the new baseline.json would hide the change from a later resume.
         write_atomic(&state_path, serde_json::to_string(&state)?.as_bytes())?;
     }

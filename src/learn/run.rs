@@ -80,6 +80,10 @@ pub(super) struct State {
     pub(super) best_score: Option<f64>,
     /// The epoch of the best score (its checkpoints are kept).
     pub(super) best_epoch: Option<usize>,
+    /// The `[sampling] cache_factor` the best score was measured with, which the score depends
+    /// on (absent in runs from before it was recorded: the one in the run's config.toml).
+    #[serde(default)]
+    pub(super) best_cache_factor: Option<usize>,
     /// The baseline's score against itself.
     pub(super) baseline_score: f64,
     /// Every metrics row so far.
