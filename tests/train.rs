@@ -460,6 +460,11 @@ fn a_shipped_run_plans_and_trains_on_from_its_best_weights() {
     }
 }
 
+/// A JSON file of a run folder (state.json, baseline.json), parsed.
+fn read_json(run: &std::path::Path, file: &str) -> serde_json::Value {
+    serde_json::from_str(&std::fs::read_to_string(run.join(file)).unwrap()).unwrap()
+}
+
 #[test]
 fn a_resumed_run_whose_validation_set_changed_rescores_its_best_epoch() {
     // After an upgrade that changes the planner defaults, the cached baseline no longer matches
@@ -471,9 +476,6 @@ fn a_resumed_run_whose_validation_set_changed_rescores_its_best_epoch() {
     train(&config, &run, false).unwrap();
     let untouched = dir.join("untouched");
     copy_dir(&run, &untouched);
-    let read_json = |run: &std::path::Path, file: &str| -> serde_json::Value {
-        serde_json::from_str(&std::fs::read_to_string(run.join(file)).unwrap()).unwrap()
-    };
     // What a changed validation set looks like: another key, and scores from the old one.
     let mut stale = read_json(&run, "baseline.json");
     stale["key"] = serde_json::json!(stale["key"].as_u64().unwrap() ^ 1);
@@ -515,9 +517,7 @@ fn a_resumed_run_with_another_cache_factor_rescores_its_best_epoch() {
     let run = dir.join("run");
     train(&config, &run, false).unwrap();
     let state_path = run.join("state.json");
-    let read_state = || -> serde_json::Value {
-        serde_json::from_str(&std::fs::read_to_string(&state_path).unwrap()).unwrap()
-    };
+    let read_state = || read_json(&run, "state.json");
     // An unbeatable stale score, and a state from before the factor was recorded.
     let mut state = read_state();
     state["best_score"] = serde_json::json!(100.0);
