@@ -2,7 +2,7 @@
 //! architecture of each robot's default training config (`configs/train/<robot>.toml`), for
 //! several numbers S of network evaluations per sample (strided sampling; S = T is the paper's
 //! ancestral sampling). A problem asks for cache_factor·n₀ samples (n₀ from the robot's planner
-//! config), split over the lengths' models by their fractions; each figure is the median of 5
+//! config), split over the lengths' models by their fractions; each figure is the median of 25
 //! draws on one thread.
 //!
 //! The weights are freshly initialized: sampling time does not depend on them. How many samples
@@ -21,7 +21,7 @@ use dbtrain::seed::rng_for;
 mod common;
 
 fn main() {
-    println!("| robot | network | T | samples per problem | S | sampling per problem (s) |");
+    println!("| robot | network | T | samples per problem | S | sampling per problem (ms) |");
     println!("|---|---|---|---|---|---|");
     for name in ["unicycle1_v0", "unicycle2_v0", "car1_v0"] {
         let path = common::repo(&format!("configs/train/{name}.toml"));
@@ -52,8 +52,11 @@ fn main() {
             })
             .collect();
         let t = config.model.steps;
-        for steps in [t, 15, 10, 5].into_iter().filter(|&s| s <= t) {
-            let mut times: Vec<f64> = (0..5u64)
+        let mut step_counts: Vec<usize> =
+            [t, 15, 10, 5, 3].into_iter().filter(|&s| s <= t).collect();
+        step_counts.dedup();
+        for steps in step_counts {
+            let mut times: Vec<f64> = (0..25u64)
                 .map(|draw| {
                     let clock = Instant::now();
                     for (model, conditions) in &models {
@@ -67,8 +70,10 @@ fn main() {
                 .collect();
             times.sort_by(f64::total_cmp);
             println!(
-                "| {name} | {} × {} | {t} | {total} | {steps} | {:.3} |",
-                config.model.depth, config.model.hidden, times[2]
+                "| {name} | {} × {} | {t} | {total} | {steps} | {:.2} |",
+                config.model.depth,
+                config.model.hidden,
+                times[times.len() / 2] * 1e3
             );
         }
     }

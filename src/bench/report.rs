@@ -226,7 +226,7 @@ pub fn markdown(
         p.trajopt.method.name(),
         p.trajopt.time_limit_s,
         config.library_size,
-        spread(&inference, 2),
+        spread(&inference, 3),
         rejected
     ));
     if summaries.iter().any(|s| s.table == "random") {

@@ -13,6 +13,7 @@ use burn::tensor::backend::AutodiffBackend;
 use rand::RngExt;
 use rand::seq::SliceRandom;
 use rand_chacha::ChaCha8Rng;
+use rand_distr::StandardNormal;
 
 use super::{Denoiser, DenoiserConfig, InferenceBackend, Normalizer, Schedule, TrainBackend};
 
@@ -402,15 +403,12 @@ fn denoise<B: Backend>(
     x.into_data().iter::<f32>().collect()
 }
 
-/// n values ~ N(0, 1) from `rng` (Box–Muller in f64), independent of burn's global RNG.
+/// n values ~ N(0, 1) from `rng` (rand_distr's ziggurat in f32), independent of burn's global RNG.
+/// Sampling draws one per value and step, as many as the network has inputs per row, so this
+/// must cost little beside a network evaluation (Box–Muller's ln and cos in f64 took a third of
+/// the sampling time).
 pub(super) fn standard_normal(rng: &mut ChaCha8Rng, n: usize) -> Vec<f32> {
-    (0..n)
-        .map(|_| {
-            let u1: f64 = 1.0 - rng.random::<f64>(); // (0, 1]: ln is finite
-            let u2: f64 = rng.random();
-            ((-2.0 * u1.ln()).sqrt() * (std::f64::consts::TAU * u2).cos()) as f32
-        })
-        .collect()
+    (0..n).map(|_| rng.sample(StandardNormal)).collect()
 }
 
 /// Checks the training inputs against the config: at least one sample, one condition (and
