@@ -20,6 +20,7 @@ use burn::record::{BinFileRecorder, FullPrecisionSettings, Recorder};
 use serde::{Deserialize, Serialize};
 
 use super::ddpm::Optim;
+use super::dense::DenseDenoiser;
 use super::model::DenoiserRecord;
 use super::{
     Ddpm, Denoiser, DenoiserConfig, InferenceBackend, Normalizer, Schedule, TrainBackend, Trainer,
@@ -240,7 +241,7 @@ impl Ddpm {
         let (dir, file) = read_checkpoint(dir)?;
         let model = load_model::<InferenceBackend>(&dir, &file, &Default::default())?;
         let ddpm = Ddpm {
-            model,
+            network: DenseDenoiser::of(&model),
             schedule: Schedule::new(file.config.schedule, file.config.steps),
             config: file.config,
             sample_normalizer: file.sample_normalizer,

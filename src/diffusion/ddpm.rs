@@ -1,7 +1,8 @@
 //! Training (the ε-MSE loss over random steps, Adam) and ancestral sampling (paper eq. 4–8).
 //!
-//! The tensor work is in two backend-generic functions, `train_step` and `denoise`; `Trainer`
-//! and `Ddpm` pin them to the CPU backends of `super`, so they are monomorphized once, here.
+//! Training's tensor work is the backend-generic `train_step`, which `Trainer` pins to the CPU
+//! backend of `super` (monomorphized once, here); sampling (`denoise`) runs on the network's
+//! plain matrices (`super::dense`).
 
 use std::sync::Mutex;
 
@@ -15,7 +16,8 @@ use rand::seq::SliceRandom;
 use rand_chacha::ChaCha8Rng;
 use rand_distr::StandardNormal;
 
-use super::{Denoiser, DenoiserConfig, InferenceBackend, Normalizer, Schedule, TrainBackend};
+use super::dense::DenseDenoiser;
+use super::{Denoiser, DenoiserConfig, Normalizer, Schedule, TrainBackend};
 
 /// Training or sampling input that does not fit the model.
 #[derive(Debug, thiserror::Error)]
@@ -82,9 +84,9 @@ pub struct Trainer {
     pub(super) epoch: usize,
 }
 
-/// A trained denoiser for sampling, on the plain (non-autodiff) CPU backend.
+/// A trained denoiser for sampling: its weights as plain matrices (`DenseDenoiser`).
 pub struct Ddpm {
-    pub(super) model: Denoiser<InferenceBackend>,
+    pub(super) network: DenseDenoiser,
     pub(super) config: DenoiserConfig,
     pub(super) schedule: Schedule,
     pub(super) sample_normalizer: Normalizer,
@@ -201,7 +203,7 @@ impl Trainer {
     /// The current network, without the autodiff graph, for sampling.
     pub fn inference(&self) -> Ddpm {
         Ddpm {
-            model: self.model.valid(),
+            network: DenseDenoiser::of(&self.model.valid()),
             config: self.config.clone(),
             schedule: self.schedule.clone(),
             sample_normalizer: self.sample_normalizer.clone(),
@@ -242,7 +244,7 @@ impl Ddpm {
     /// sampling counted rather than timed.
     pub fn sample_macs(&self, steps: Option<usize>) -> u64 {
         let evaluations = strided_timesteps(self.schedule.steps(), steps).len() as u64;
-        evaluations * self.model.num_params() as u64
+        evaluations * self.network.num_params() as u64
     }
 
     /// `sample` with `steps` (S, 2 ≤ S ≤ T; None: all T) network evaluations instead of T: the
@@ -262,30 +264,23 @@ impl Ddpm {
         if n == 0 {
             return Ok(Vec::new());
         }
-        let device = Default::default();
         let condition: Vec<f32> = conditions
             .iter()
             .flat_map(|c| self.condition_normalizer.apply(c))
             .collect();
-        let condition = Tensor::from_data(TensorData::new(condition, [n, condition_dim]), &device);
-        let bound = |raw: &[f32]| {
-            let row = self.sample_normalizer.apply(raw);
-            let rows: Vec<f32> = (0..n).flat_map(|_| row.iter().copied()).collect();
-            Tensor::from_data(TensorData::new(rows, [n, sample_dim]), &device)
-        };
         let bounds = [
-            bound(&self.sample_normalizer.min),
-            bound(&self.sample_normalizer.max),
+            self.sample_normalizer.apply(&self.sample_normalizer.min),
+            self.sample_normalizer.apply(&self.sample_normalizer.max),
         ];
         let timesteps = strided_timesteps(self.schedule.steps(), steps);
+        let mut evaluation = self.network.evaluation(&condition, n);
         let x = denoise(
-            &self.model,
+            |x, t| self.network.forward(x, t, &mut evaluation).to_vec(),
             &self.schedule,
             &timesteps,
-            condition,
-            bounds,
+            (n, sample_dim),
+            &bounds,
             rng,
-            &device,
         );
         Ok(x.chunks(sample_dim)
             .map(|row| self.sample_normalizer.invert(row))
@@ -334,9 +329,6 @@ fn train_step<B: AutodiffBackend, O: Optimizer<Denoiser<B>, B>>(
     (optim.step(lr, model, grads), value)
 }
 
-/// The reverse chain of `Ddpm::sample` in normalized space: `condition` is `[n, condition_dim]`,
-/// `bounds` the lower and upper bounds of x̂_0, `[n, sample_dim]` each; returns the n samples
-/// row-major.
 /// S timesteps spread evenly over T−1..0, ascending, both ends included (all T when `steps` is
 /// None or at least T; at least the two ends).
 fn strided_timesteps(total: usize, steps: Option<usize>) -> Vec<usize> {
@@ -352,55 +344,56 @@ fn strided_timesteps(total: usize, steps: Option<usize>) -> Vec<usize> {
     timesteps
 }
 
-/// The reverse chain over `timesteps` (ascending, from 0): the posterior step from each to the
-/// one below it.
-#[allow(clippy::too_many_arguments)]
-fn denoise<B: Backend>(
-    model: &Denoiser<B>,
+/// The reverse chain of `Ddpm::sample` over `timesteps` (ascending, from 0) in normalized space,
+/// for `n` samples of `sample_dim` values: the posterior step from each timestep to the one
+/// below it. `eps_hat(x_t, t)` is the network's ε̂ for the batch (both row-major `[n,
+/// sample_dim]`); x̂_0 is clipped to `bounds` (lower, upper: one value per sample column).
+/// Returns the n samples row-major.
+fn denoise(
+    mut eps_hat: impl FnMut(&[f32], usize) -> Vec<f32>,
     schedule: &Schedule,
     timesteps: &[usize],
-    condition: Tensor<B, 2>,
-    bounds: [Tensor<B, 2>; 2],
+    (n, sample_dim): (usize, usize),
+    bounds: &[Vec<f32>; 2],
     rng: &mut ChaCha8Rng,
-    device: &B::Device,
 ) -> Vec<f32> {
     let [lower, upper] = bounds;
-    let [n, sample_dim] = lower.dims();
-    let normal = |rng: &mut ChaCha8Rng| -> Tensor<B, 2> {
-        Tensor::from_data(
-            TensorData::new(standard_normal(rng, n * sample_dim), [n, sample_dim]),
-            device,
-        )
-    };
-    let mut x = normal(rng);
+    let mut x = standard_normal(rng, n * sample_dim);
     for (i, &t) in timesteps.iter().enumerate().rev() {
         let alpha_bar = schedule.alpha_bars[t];
-        let eps_hat = model.forward(x.clone(), &vec![t; n], condition.clone());
-        let x0 = (x.clone() - eps_hat.mul_scalar((1.0 - alpha_bar).sqrt()))
-            .div_scalar(alpha_bar.sqrt())
-            .max_pair(lower.clone())
-            .min_pair(upper.clone());
-        x = if i == 0 {
+        let eps = eps_hat(&x, t);
+        let (keep, noise_scale) = ((1.0 - alpha_bar).sqrt() as f32, alpha_bar.sqrt() as f32);
+        let x0 = x.iter().zip(&eps).enumerate().map(|(j, (&xj, &ej))| {
+            let column = j % sample_dim;
+            ((xj - keep * ej) / noise_scale).clamp(lower[column], upper[column])
+        });
+        if i == 0 {
             // The paper's step 1: ᾱ_0 = 1 makes μ̃ = x̂_0, and no noise is added.
-            x0
+            x = x0.collect();
+            break;
+        }
+        // From t to the next timestep p below it: α_{t|p} = ᾱ_t/ᾱ_p, β_{t|p} = 1 − α_{t|p}
+        // (the schedule's own α_t, β_t when p = t − 1, so S = T is plain ancestral sampling).
+        let p = timesteps[i - 1];
+        let prev = schedule.alpha_bars[p];
+        let (beta, alpha) = if p + 1 == t {
+            (schedule.betas[t], schedule.alphas[t])
         } else {
-            // From t to the next timestep p below it: α_{t|p} = ᾱ_t/ᾱ_p, β_{t|p} = 1 − α_{t|p}
-            // (the schedule's own α_t, β_t when p = t − 1, so S = T is plain ancestral sampling).
-            let p = timesteps[i - 1];
-            let prev = schedule.alpha_bars[p];
-            let (beta, alpha) = if p + 1 == t {
-                (schedule.betas[t], schedule.alphas[t])
-            } else {
-                (1.0 - alpha_bar / prev, alpha_bar / prev)
-            };
-            let variance = beta * (1.0 - prev) / (1.0 - alpha_bar);
-            x0.mul_scalar(prev.sqrt() * beta / (1.0 - alpha_bar))
-                + x.mul_scalar(alpha.sqrt() * (1.0 - prev) / (1.0 - alpha_bar))
-                + normal(rng).mul_scalar(variance.sqrt())
+            (1.0 - alpha_bar / prev, alpha_bar / prev)
         };
+        let variance = beta * (1.0 - prev) / (1.0 - alpha_bar);
+        let (c0, ct, sigma) = (
+            (prev.sqrt() * beta / (1.0 - alpha_bar)) as f32,
+            (alpha.sqrt() * (1.0 - prev) / (1.0 - alpha_bar)) as f32,
+            variance.sqrt() as f32,
+        );
+        let z = standard_normal(rng, n * sample_dim);
+        x = x0
+            .zip(x.iter().zip(&z))
+            .map(|(x0j, (&xj, &zj))| c0 * x0j + ct * xj + sigma * zj)
+            .collect();
     }
-    // `iter` converts from whatever float type the backend uses.
-    x.into_data().iter::<f32>().collect()
+    x
 }
 
 /// n values ~ N(0, 1) from `rng` (rand_distr's ziggurat in f32), independent of burn's global RNG.

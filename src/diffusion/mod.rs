@@ -4,8 +4,8 @@
 //! training job and checks the checkpoint's `meta`.
 //!
 //! Parts: `schedule` (β, α, ᾱ, forward noising), `normalize` (z-scores), `model` (the MLP
-//! ε-predictor), `ddpm` (training with Adam, ancestral sampling) and `checkpoint` (atomic save,
-//! validated load).
+//! ε-predictor), `ddpm` (training with Adam, ancestral sampling), `dense` (the trained network as
+//! plain matrices, which sampling runs on) and `checkpoint` (atomic save, validated load).
 //!
 //! Tensor code is generic over burn's `Backend`; the concrete backends are the two aliases
 //! below, used only by the non-generic `Trainer` and `Ddpm`, so another backend (e.g. a GPU one
@@ -14,6 +14,7 @@
 
 mod checkpoint;
 mod ddpm;
+mod dense;
 mod model;
 mod normalize;
 mod schedule;
@@ -24,7 +25,8 @@ pub use model::{Denoiser, DenoiserConfig};
 pub use normalize::Normalizer;
 pub use schedule::{Schedule, ScheduleKind};
 
-/// The backend for sampling: burn's ndarray CPU backend with f32 (single-threaded as built).
+/// The backend a checkpoint is loaded on before its weights are copied into `dense` for
+/// sampling: burn's ndarray CPU backend with f32 (single-threaded as built).
 pub type InferenceBackend = burn::backend::NdArray<f32>;
 
 /// The backend for training: autodiff over `InferenceBackend`.

@@ -164,7 +164,7 @@ impl<B: Backend> Denoiser<B> {
 /// `[t.len(), dim]`: sin then cos of τ·f_k, f_k = 10000^(−k/(dim/2)). The embedded position is
 /// τ = (t + 1)·1000/T, the paper's step number on a 1000-step scale, so that the frequencies
 /// resolve the steps whatever T is.
-fn timestep_embedding(t: &[usize], steps: usize, dim: usize) -> Vec<f32> {
+pub(super) fn timestep_embedding(t: &[usize], steps: usize, dim: usize) -> Vec<f32> {
     let half = dim / 2;
     let scale = 1000.0 / steps.max(1) as f64;
     let freqs: Vec<f64> = (0..half)
