@@ -16,7 +16,7 @@ use rand::seq::SliceRandom;
 use rand_chacha::ChaCha8Rng;
 use rand_distr::StandardNormal;
 
-use super::dense::DenseDenoiser;
+use super::dense::{DenseDenoiser, Evaluation};
 use super::{Denoiser, DenoiserConfig, Normalizer, Schedule, TrainBackend};
 
 /// Training or sampling input that does not fit the model.
@@ -273,9 +273,9 @@ impl Ddpm {
             self.sample_normalizer.apply(&self.sample_normalizer.max),
         ];
         let timesteps = strided_timesteps(self.schedule.steps(), steps);
-        let mut evaluation = self.network.evaluation(&condition, n);
         let x = denoise(
-            |x, t| self.network.forward(x, t, &mut evaluation).to_vec(),
+            &self.network,
+            &mut self.network.evaluation(&condition, n),
             &self.schedule,
             &timesteps,
             (n, sample_dim),
@@ -346,11 +346,12 @@ fn strided_timesteps(total: usize, steps: Option<usize>) -> Vec<usize> {
 
 /// The reverse chain of `Ddpm::sample` over `timesteps` (ascending, from 0) in normalized space,
 /// for `n` samples of `sample_dim` values: the posterior step from each timestep to the one
-/// below it. `eps_hat(x_t, t)` is the network's ε̂ for the batch (both row-major `[n,
-/// sample_dim]`); x̂_0 is clipped to `bounds` (lower, upper: one value per sample column).
-/// Returns the n samples row-major.
+/// below it. `network` evaluates ε̂ in `evaluation`'s buffers (bound to the batch's conditions);
+/// x̂_0 is clipped to `bounds` (lower, upper: one value per sample column). Returns the n samples
+/// row-major.
 fn denoise(
-    mut eps_hat: impl FnMut(&[f32], usize) -> Vec<f32>,
+    network: &DenseDenoiser,
+    evaluation: &mut Evaluation,
     schedule: &Schedule,
     timesteps: &[usize],
     (n, sample_dim): (usize, usize),
@@ -361,11 +362,12 @@ fn denoise(
     let mut x = standard_normal(rng, n * sample_dim);
     for (i, &t) in timesteps.iter().enumerate().rev() {
         let alpha_bar = schedule.alpha_bars[t];
-        let eps = eps_hat(&x, t);
-        let (keep, noise_scale) = ((1.0 - alpha_bar).sqrt() as f32, alpha_bar.sqrt() as f32);
-        let x0 = x.iter().zip(&eps).enumerate().map(|(j, (&xj, &ej))| {
+        let eps = network.forward(&x, t, evaluation);
+        let (noise_scale, signal_scale) =
+            ((1.0 - alpha_bar).sqrt() as f32, alpha_bar.sqrt() as f32);
+        let x0 = x.iter().zip(eps).enumerate().map(|(j, (&xj, &ej))| {
             let column = j % sample_dim;
-            ((xj - keep * ej) / noise_scale).clamp(lower[column], upper[column])
+            ((xj - noise_scale * ej) / signal_scale).clamp(lower[column], upper[column])
         });
         if i == 0 {
             // The paper's step 1: ᾱ_0 = 1 makes μ̃ = x̂_0, and no noise is added.
