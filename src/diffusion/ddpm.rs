@@ -365,35 +365,38 @@ fn denoise(
         let eps = network.forward(&x, t, evaluation);
         let (noise_scale, signal_scale) =
             ((1.0 - alpha_bar).sqrt() as f32, alpha_bar.sqrt() as f32);
-        let x0 = x.iter().zip(eps).enumerate().map(|(j, (&xj, &ej))| {
-            let column = j % sample_dim;
-            ((xj - noise_scale * ej) / signal_scale).clamp(lower[column], upper[column])
-        });
-        if i == 0 {
-            // The paper's step 1: ᾱ_0 = 1 makes μ̃ = x̂_0, and no noise is added.
-            x = x0.collect();
-            break;
-        }
-        // From t to the next timestep p below it: α_{t|p} = ᾱ_t/ᾱ_p, β_{t|p} = 1 − α_{t|p}
-        // (the schedule's own α_t, β_t when p = t − 1, so S = T is plain ancestral sampling).
-        let p = timesteps[i - 1];
-        let prev = schedule.alpha_bars[p];
-        let (beta, alpha) = if p + 1 == t {
-            (schedule.betas[t], schedule.alphas[t])
+        // x_p = c0·x̂_0 + ct·x_t + σ·z. The paper's step 1 (i = 0): ᾱ_0 = 1 makes μ̃ = x̂_0, and
+        // no noise is added.
+        let (c0, ct, sigma) = if i == 0 {
+            (1.0, 0.0, 0.0)
         } else {
-            (1.0 - alpha_bar / prev, alpha_bar / prev)
+            // From t to the next timestep p below it: α_{t|p} = ᾱ_t/ᾱ_p, β_{t|p} = 1 − α_{t|p}
+            // (the schedule's own α_t, β_t when p = t − 1, so S = T is plain ancestral sampling).
+            let p = timesteps[i - 1];
+            let prev = schedule.alpha_bars[p];
+            let (beta, alpha) = if p + 1 == t {
+                (schedule.betas[t], schedule.alphas[t])
+            } else {
+                (1.0 - alpha_bar / prev, alpha_bar / prev)
+            };
+            let variance = beta * (1.0 - prev) / (1.0 - alpha_bar);
+            (
+                (prev.sqrt() * beta / (1.0 - alpha_bar)) as f32,
+                (alpha.sqrt() * (1.0 - prev) / (1.0 - alpha_bar)) as f32,
+                variance.sqrt() as f32,
+            )
         };
-        let variance = beta * (1.0 - prev) / (1.0 - alpha_bar);
-        let (c0, ct, sigma) = (
-            (prev.sqrt() * beta / (1.0 - alpha_bar)) as f32,
-            (alpha.sqrt() * (1.0 - prev) / (1.0 - alpha_bar)) as f32,
-            variance.sqrt() as f32,
-        );
-        let z = standard_normal(rng, n * sample_dim);
-        x = x0
-            .zip(x.iter().zip(&z))
-            .map(|(x0j, (&xj, &zj))| c0 * x0j + ct * xj + sigma * zj)
-            .collect();
+        // In place, one noise draw per value in order (as `standard_normal` would draw them).
+        for (j, (xj, &ej)) in x.iter_mut().zip(eps).enumerate() {
+            let column = j % sample_dim;
+            let x0 = ((*xj - noise_scale * ej) / signal_scale).clamp(lower[column], upper[column]);
+            let z: f32 = if i == 0 {
+                0.0
+            } else {
+                rng.sample(StandardNormal)
+            };
+            *xj = c0 * x0 + ct * *xj + sigma * z;
+        }
     }
     x
 }
