@@ -106,12 +106,11 @@ fn the_anytime_list_improves_and_every_entry_is_feasible() {
 const CAPPED_ITERATIONS: usize = 4;
 
 /// The repairs of a car1_v0/bugtrap_0 run after its first solution, each with the best cost
-/// before it, the room the planner gave it (the cap as a multiple of that best) and dt.
-fn repairs_after_the_first(shorten: bool) -> (Vec<(usize, f64, f64)>, f64, f64) {
+/// before it, the planner's parameters and dt.
+fn repairs_after_the_first(shorten: bool) -> (Vec<(usize, f64, f64)>, PlannerParams, f64) {
     let problem = Problem::load(&problem_path("car1_v0", "bugtrap_0")).unwrap();
     let mut params = budgeted("car1_v0", CAPPED_ITERATIONS);
     params.trajopt.shorten = shorten;
-    let room = params.repair_room();
     let outcome = run(&problem, "car1_v0", &params, 0);
     let mut best = f64::INFINITY;
     let mut repairs = Vec::new();
@@ -123,7 +122,7 @@ fn repairs_after_the_first(shorten: bool) -> (Vec<(usize, f64, f64)>, f64, f64) 
             best = best.min(it.shortened_cost.unwrap_or(cost));
         }
     }
-    (repairs, room, problem.robot.dt())
+    (repairs, params, problem.robot.dt())
 }
 
 #[test]
@@ -134,10 +133,10 @@ fn a_repair_after_the_first_solution_is_no_longer_than_its_room() {
     // so far, or than the search's bound c_max·(1 + slack) when the shortening follows (to
     // within the one step that resampling to dt may add).
     for shorten in [false, true] {
-        let (repairs, room, dt) = repairs_after_the_first(shorten);
+        let (repairs, params, dt) = repairs_after_the_first(shorten);
         for &(iteration, cost, best) in &repairs {
             assert!(
-                cost <= room * best + dt + 1e-9,
+                cost <= params.longest_useful_repair(best, dt) + dt + 1e-9,
                 "shorten {shorten}, iteration {iteration}: a {cost:.1} s repair after a \
                  {best:.1} s solution"
             );
@@ -150,7 +149,7 @@ fn a_repair_after_the_first_solution_is_no_longer_than_its_room() {
 }
 
 /// Iterations of the test below: on unicycle1_v0/kink_0 (seed 0, no shortening) the searches of
-/// iterations 1 and 4 find no path within the cost bound.
+/// iterations 1 and 3 find no path within the cost bound.
 const WIDENING_ITERATIONS: usize = 6;
 
 #[test]

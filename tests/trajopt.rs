@@ -282,6 +282,36 @@ fn no_repair_is_longer_than_the_time_scaling_allows() {
     assert!(repaired >= 2, "{repaired} repaired within the bound");
 }
 
+/// Held to a duration it cannot reach (the car's parallel parking in 70 % of the search's
+/// time: under 3.4 s, iDb-A*'s best), a repair stalls: with a stall limit it gives up after fewer
+/// Newton steps, reported as not converged, never as a trajectory that `check` rejects.
+#[test]
+fn a_stalled_repair_gives_up_sooner() {
+    let persistent = TrajoptParams {
+        time_scale_bounds: (0.3, 0.7),
+        ..trajopt_params(TrajoptMethod::AugmentedLagrangian)
+    };
+    let giving_up = TrajoptParams {
+        stall_limit: Some(4),
+        ..persistent
+    };
+    let (mut steps_persistent, mut steps_giving_up) = (0, 0);
+    for (problem, entry) in &car_parallel_parking() {
+        let repair = |params| optimize(problem, &entry.states, &entry.actions, true, params);
+        let (kept_at, given_up) = (repair(&persistent), repair(&giving_up));
+        for result in [&kept_at, &given_up] {
+            let ok = feasible(problem, &result.states, &result.actions);
+            assert!(!ok && !result.converged, "{}: repaired", entry.name);
+        }
+        steps_persistent += kept_at.iterations;
+        steps_giving_up += given_up.iterations;
+    }
+    assert!(
+        steps_giving_up < steps_persistent,
+        "{steps_giving_up} Newton steps with the stall limit, {steps_persistent} without"
+    );
+}
+
 /// A guess straight through an obstacle: repaired around it or reported as not converged,
 /// never returned as a converged trajectory that `check` rejects.
 #[test]

@@ -259,12 +259,19 @@ pub fn plan_observed(
             // c_max·(1 + slack): the shortening brings many of those under c_max.
             let search_cost = path.actions.len() as f64 * dt;
             let (lowest, highest) = trajopt.time_scale_bounds;
-            let cap = (params.repair_room() * c_max / search_cost).clamp(lowest, highest);
+            let longest = params.longest_useful_repair(c_max, dt);
+            let cap = (longest / search_cost).clamp(lowest, highest);
             trajopt.time_scale_bounds.1 = cap;
             trajopt.initial_time_scale = trajopt.initial_time_scale.min(cap);
             if c_max.is_finite() {
                 // Under the cap, per-step time scalings press against it and rarely settle.
                 trajopt.time_scale_smoothing = ONE_TIME_SCALING;
+                if !params.shortens() {
+                    // Held under the best so far, most of these repairs fail (the car's
+                    // dataset runs: 6 in 10), and a failing one stalls after a few dozen of its
+                    // Newton steps: given up then, its time goes to the next search instead.
+                    trajopt.stall_limit = Some(IMPROVEMENT_STALL_LIMIT);
+                }
             }
             let result = optimize(problem, &path.states, &path.actions, true, &trajopt);
             report.optimizer_s = result.qp.total_s;
@@ -298,8 +305,7 @@ pub fn plan_observed(
                 accept(repaired, &mut report);
             }
             // A run that stops at its first solution delivers the repair as it is.
-            if params.trajopt.shorten
-                && !params.stop_after_first
+            if params.shortens()
                 && let Some(repaired) = &best
             {
                 // Within the same per-call budget as the repair.
@@ -340,6 +346,10 @@ pub fn plan_observed(
     outcome.hit_time_limit = outcome.time_s >= params.time_limit_s;
     outcome
 }
+
+/// `TrajoptParams::stall_limit` of the repairs after the first solution that no shortening
+/// follows.
+const IMPROVEMENT_STALL_LIMIT: usize = 4;
 
 /// The search's width for `candidates` (grown by a real factor): whole, and at most every
 /// primitive of the library (`library_len`, at least 1).

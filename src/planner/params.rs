@@ -109,14 +109,21 @@ impl PlannerParams {
         Ok(params)
     }
 
-    /// How long a repair after the first solution may come out, as a multiple of the best cost
-    /// so far: 1 + c_max_slack (the search's own bound) when the shortening follows, which
-    /// brings many such repairs under the best; else 1, since a longer repair is of no use.
-    pub fn repair_room(&self) -> f64 {
-        if self.trajopt.shorten && !self.stop_after_first {
-            1.0 + self.c_max_slack
+    /// Whether every feasible repair is shortened afterwards (`[trajopt] shorten`, unless the
+    /// run stops at its first solution).
+    pub fn shortens(&self) -> bool {
+        self.trajopt.shorten && !self.stop_after_first
+    }
+
+    /// The longest a repair after the first solution may come out (s), given the best cost so
+    /// far `c_max` and the robot's `dt`: c_max·(1 + c_max_slack), the search's own bound, when
+    /// the shortening follows, which brings many such repairs under the best; else one step
+    /// less than c_max, since a repair as long as the best is no improvement.
+    pub fn longest_useful_repair(&self, c_max: f64, dt: f64) -> f64 {
+        if self.shortens() {
+            (1.0 + self.c_max_slack) * c_max
         } else {
-            1.0
+            c_max - dt
         }
     }
 

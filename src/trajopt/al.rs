@@ -468,6 +468,8 @@ pub(super) fn solve(phase: Phase, t: &mut Trajectory, stats: &mut QpStats) -> (u
     let mut steps = 0;
     let violation = |e: &Evaluation| e.dynamics.max(e.inequality);
     let mut last_violation = violation(&current);
+    // The lowest violation at the largest penalty, and the outer iterations since it halved.
+    let (mut lowest_at_max, mut stalled) = (f64::INFINITY, 0);
     while steps < params.max_newton_steps && Instant::now() < deadline {
         // Inner loop: damped Gauss–Newton on the augmented Lagrangian with fixed multipliers,
         // until the merit settles (then the iterate is near a minimizer, not only feasible).
@@ -536,6 +538,18 @@ pub(super) fn solve(phase: Phase, t: &mut Trajectory, stats: &mut QpStats) -> (u
         let v = violation(&current);
         if v <= tolerance && settled {
             return (steps, true);
+        }
+        if let Some(limit) = params.stall_limit
+            && m.penalty >= MAX_PENALTY
+        {
+            if v < 0.5 * lowest_at_max {
+                (lowest_at_max, stalled) = (v, 0);
+            } else {
+                stalled += 1;
+                if stalled >= limit {
+                    return (steps, false);
+                }
+            }
         }
         // Outer update: first-order multiplier estimates; a larger penalty where progress stalled.
         update_multipliers(&setup, t, &distances, &mut m);

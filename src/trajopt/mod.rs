@@ -104,6 +104,13 @@ pub struct TrajoptParams {
     pub tolerance: f64,
     /// The same for the free-time phase, which the fixed-time phase refines.
     pub free_time_tolerance: f64,
+    /// Outer iterations of the augmented Lagrangian at its largest penalty that may pass without
+    /// halving the lowest violation seen there before the phase gives up (None: it runs to
+    /// `max_newton_steps`). A repair that cannot close its jumps stalls at a violation of
+    /// 1e-3–1e-2 and wanders for the rest of its steps: where many repairs compete (the
+    /// planner's after its first solution, under the cost cap), ending it frees the time for
+    /// the next search; where one must succeed, persistence sometimes pays.
+    pub stall_limit: Option<usize>,
     /// Wall-time limit for one call (s).
     pub time_limit_s: f64,
 }
@@ -126,6 +133,7 @@ impl Default for TrajoptParams {
             initial_time_scale: 1.0,
             tolerance: 1e-4,
             free_time_tolerance: 1e-3,
+            stall_limit: None,
             time_limit_s: 5.0,
         }
     }
