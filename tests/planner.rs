@@ -129,9 +129,9 @@ fn repairs_after_the_first(shorten: bool) -> (Vec<(usize, f64, f64)>, PlannerPar
 fn a_repair_after_the_first_solution_is_no_longer_than_its_room() {
     // Left free, the car's free-time phase turns search results into longer repairs that can
     // never improve on the best solution (3 s parallel-parking searches became 6–14 s repairs
-    // after a 5.7 s solution); only a cheaper repair is of use, so none is longer than the best
-    // so far, or than the search's bound c_max·(1 + slack) when the shortening follows (to
-    // within the one step that resampling to dt may add).
+    // after a 5.7 s solution); only a cheaper repair is of use, so none is longer than one step
+    // under the best so far, or than the search's bound c_max·(1 + slack) when the shortening
+    // follows (to within the one step that resampling to dt may add).
     for shorten in [false, true] {
         let (repairs, params, dt) = repairs_after_the_first(shorten);
         for &(iteration, cost, best) in &repairs {
