@@ -190,6 +190,58 @@ fn a_search_that_finds_no_path_makes_the_next_one_wider() {
     );
 }
 
+/// Iterations of the test below: unicycle1_v0/parallelpark_0 (seed 0) stops improving within
+/// its first few, so several restarts fall in them.
+const RESTART_ITERATIONS: usize = 10;
+
+#[test]
+fn a_loop_that_stalls_once_its_primitives_stop_growing_starts_over() {
+    // Every iteration after the first of a cycle asks for more primitives than the library
+    // has; one of those that brings no improvement ends the cycle (restart_after = 1): the
+    // next searches n₀ primitives (none of the extracted pieces), at δ₀, every one of them
+    // tried. Without restarts the library never shrinks back to n₀ at δ₀.
+    let problem = Problem::load(&problem_path("unicycle1_v0", "parallelpark_0")).unwrap();
+    let mut params = budgeted("unicycle1_v0", RESTART_ITERATIONS);
+    params.trajopt.shorten = false;
+    (params.primitives, params.primitives_rate) = (100, 100.0);
+    params.restart_after = 1;
+    let outcome = run(&problem, "unicycle1_v0", &params, 0);
+    let its = &outcome.iterations;
+    assert_eq!(its.len(), RESTART_ITERATIONS);
+    let restarted = |it: &IterationReport| {
+        let fresh = it.primitives == params.primitives
+            && it.delta == params.delta
+            && it.candidates == params.primitives;
+        assert_eq!(it.restarted, fresh, "iteration {}: {it:?}", it.iteration);
+        fresh
+    };
+    let (mut position, mut restarts) = (0, 0);
+    for pair in its.windows(2) {
+        if position >= 1 && pair[0].cost.is_none() {
+            assert!(
+                restarted(&pair[1]),
+                "iteration {}: {:?}",
+                pair[1].iteration,
+                pair[1]
+            );
+            (position, restarts) = (0, restarts + 1);
+        } else {
+            assert!(!restarted(&pair[1]), "iteration {}", pair[1].iteration);
+            position += 1;
+        }
+    }
+    assert!(restarts >= 2, "too few restarts to test: {its:?}");
+    let never = PlannerParams {
+        restart_after: 0,
+        ..params
+    };
+    let unrestarted = run(&problem, "unicycle1_v0", &never, 0);
+    assert!(
+        unrestarted.iterations[1..].iter().all(|it| !restarted(it)),
+        "restart_after = 0 never starts over"
+    );
+}
+
 /// Iterations of the test below: on car1_v0/parallelpark_0 (seed 0, searches pruned at the best
 /// cost itself) the searches after the first solution find no path now and then.
 const REDRAWN_DELTA_ITERATIONS: usize = 8;
@@ -205,6 +257,7 @@ fn a_search_over_every_primitive_that_finds_no_path_draws_delta_anew() {
     params.max_candidates = usize::MAX / 4;
     (params.delta, params.delta_factor, params.delta_min) = (0.5, 0.5, 0.05);
     params.c_max_slack = 0.0;
+    params.restart_after = 0; // a restart sets δ₀ (tested above)
     let outcome = run(&problem, "car1_v0", &params, 0);
     let its = &outcome.iterations;
     let mut redrawn = 0;

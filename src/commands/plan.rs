@@ -128,8 +128,9 @@ pub fn plan(args: &PlanArgs) -> anyhow::Result<bool> {
     let outcome = crate::planner::plan(&problem, source.as_mut(), &params, args.seed);
     for it in &outcome.iterations {
         let search = format!(
-            "iteration {}: {} primitives ({} tried per expansion), delta {:.3}: {} expansions in {:.3} s",
+            "iteration {}{}: {} primitives ({} tried per expansion), delta {:.3}: {} expansions in {:.3} s",
             it.iteration,
+            if it.restarted { " (started over)" } else { "" },
             it.primitives,
             it.candidates,
             it.delta,

@@ -67,6 +67,8 @@ impl PrimitiveSource for LibrarySource {
 pub struct IterationReport {
     /// Iteration index i.
     pub iteration: usize,
+    /// Whether the loop started over at this iteration (`PlannerParams::restart_after`).
+    pub restarted: bool,
     /// Primitives searched with (source plus extracted).
     pub primitives: usize,
     /// δ_i.
@@ -181,14 +183,20 @@ pub fn plan_observed(
     let (mut delta, mut c_max) = (params.delta, f64::INFINITY);
     let mut candidates = params.max_candidates as f64;
     let mut iteration = 0;
+    // The iteration the current cycle started at, and the iterations in a row since the
+    // source stopped growing that brought no improvement (`PlannerParams::restart_after`).
+    let (mut cycle_start, mut stalled) = (0, 0);
     let time_left = || params.time_limit_s - clock.elapsed().as_secs_f64();
     loop {
         if time_left() <= 0.0 {
             break;
         }
-        let count = (params.primitives as f64 * params.primitives_rate.powi(iteration as i32))
-            .min(1e9) as usize;
+        let growth = params
+            .primitives_rate
+            .powi((iteration - cycle_start) as i32);
+        let count = (params.primitives as f64 * growth).min(1e9) as usize;
         let mut primitives = source.primitives(iteration, count, time_left());
+        let exhausted = primitives.len() < count;
         let left = time_left();
         if left <= 0.0 {
             break;
@@ -210,6 +218,7 @@ pub fn plan_observed(
         let found = search(problem, &library, &index, &search_params, &mut rng);
         let mut report = IterationReport {
             iteration,
+            restarted: iteration > 0 && iteration == cycle_start,
             primitives: library.len(),
             delta,
             candidates: search_params.max_candidates,
@@ -334,8 +343,19 @@ pub fn plan_observed(
                 ));
             }
         }
+        stalled = if exhausted && report.cost.is_none() {
+            stalled + 1
+        } else {
+            0
+        };
         outcome.iterations.push(report);
         iteration += 1;
+        if params.restart_after > 0 && stalled >= params.restart_after {
+            (cycle_start, stalled) = (iteration, 0);
+            delta = params.delta;
+            candidates = f64::INFINITY;
+            extracted.clear();
+        }
         if params.stop_after_first && !outcome.solutions.is_empty()
             || params.max_iterations.is_some_and(|most| iteration >= most)
         {

@@ -49,6 +49,13 @@ pub struct PlannerParams {
     /// The search prunes at c_max·(1 + slack): its δ-bounded costs run above what the optimizer
     /// makes of them, so pruning at c_max itself would stop improvement after the first solution.
     pub c_max_slack: f64,
+    /// Once the primitive source has no more to give, after this many iterations in a row
+    /// without an improvement the loop starts over from n₀ primitives and δ₀, without the
+    /// pieces it cut from its solutions and trying every applicable primitive, bounded by the
+    /// best cost so far (0: never). Left alone, the later searches follow the best solution's
+    /// pieces back into its neighbourhood: on unicycle1_v0's bugtrap, the same path with one
+    /// cusp too many, 0.7 s above the best known, for the last 7 of the 10 s.
+    pub restart_after: usize,
     /// The trajectory optimizer (the `[trajopt]` table).
     pub trajopt: TrajoptSettings,
 }
@@ -95,6 +102,7 @@ impl Default for PlannerParams {
             heuristic_weight: 1.0,
             extracted_steps: (5, 20),
             c_max_slack: 0.5,
+            restart_after: 0,
             trajopt: TrajoptSettings::default(),
         }
     }
@@ -225,6 +233,11 @@ pub struct PlannerOverrides {
     /// The search prunes at c_max·(1 + slack).
     #[arg(long, value_name = "X")]
     pub c_max_slack: Option<f64>,
+    /// Once the primitives have stopped growing, after this many iterations in a row without an
+    /// improvement the loop starts over (n₀, δ₀, no extracted pieces, every applicable
+    /// primitive tried), bounded by the best cost (0: never).
+    #[arg(long, value_name = "N")]
+    pub restart_after: Option<usize>,
     /// The trajectory optimizer's settings (the `[planner.trajopt]` table; configs only).
     #[arg(skip)]
     pub trajopt: TrajoptOverrides,
@@ -264,6 +277,7 @@ impl PlannerOverrides {
         set(self.heuristic_weight, &mut p.heuristic_weight);
         set(self.extracted_steps, &mut p.extracted_steps);
         set(self.c_max_slack, &mut p.c_max_slack);
+        set(self.restart_after, &mut p.restart_after);
         set(self.trajopt.method, &mut p.trajopt.method);
         set(self.trajopt.time_limit_s, &mut p.trajopt.time_limit_s);
         set(self.trajopt.shorten, &mut p.trajopt.shorten);
