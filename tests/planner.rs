@@ -31,6 +31,14 @@ fn budgeted(robot: &str, iterations: usize) -> PlannerParams {
     params
 }
 
+/// `budgeted` without the shortening of repairs, for the tests of the loop's own rules (width,
+/// δ, restarts), which run faster so.
+fn unshortened(robot: &str, iterations: usize) -> PlannerParams {
+    let mut params = budgeted(robot, iterations);
+    params.trajopt.shorten = false;
+    params
+}
+
 /// Iterations the loop may take to its first solution on a canonical problem. With the fixture
 /// libraries every problem is solved in the first iteration with seeds 0, 1 and 2, except
 /// car1_v0/parallelpark_0 with seed 0, which needs 2; the budget leaves room for small changes.
@@ -158,8 +166,7 @@ fn a_search_that_finds_no_path_makes_the_next_one_wider() {
     // nothing would only be repeated; the next one tries more primitives per expansion, and one
     // that found a path keeps its width.
     let problem = Problem::load(&problem_path("unicycle1_v0", "kink_0")).unwrap();
-    let mut params = budgeted("unicycle1_v0", WIDENING_ITERATIONS);
-    params.trajopt.shorten = false;
+    let params = unshortened("unicycle1_v0", WIDENING_ITERATIONS);
     let outcome = run(&problem, "unicycle1_v0", &params, 0);
     let its = &outcome.iterations;
     assert_eq!(its.len(), WIDENING_ITERATIONS);
@@ -201,8 +208,7 @@ fn a_loop_that_stalls_once_its_primitives_stop_growing_starts_over() {
     // next searches n₀ primitives (none of the extracted pieces), at δ₀, every one of them
     // tried. Without restarts the library never shrinks back to n₀ at δ₀.
     let problem = Problem::load(&problem_path("unicycle1_v0", "parallelpark_0")).unwrap();
-    let mut params = budgeted("unicycle1_v0", RESTART_ITERATIONS);
-    params.trajopt.shorten = false;
+    let mut params = unshortened("unicycle1_v0", RESTART_ITERATIONS);
     (params.primitives, params.primitives_rate) = (100, 100.0);
     params.restart_after = 1;
     let outcome = run(&problem, "unicycle1_v0", &params, 0);
@@ -252,8 +258,7 @@ fn a_search_over_every_primitive_that_finds_no_path_draws_delta_anew() {
     // way; it gets a δ drawn from [δ_min, δ₀] instead (every search here is as wide as the
     // library; a narrower one that fails is widened, see the test above).
     let problem = Problem::load(&problem_path("car1_v0", "parallelpark_0")).unwrap();
-    let mut params = budgeted("car1_v0", REDRAWN_DELTA_ITERATIONS);
-    params.trajopt.shorten = false;
+    let mut params = unshortened("car1_v0", REDRAWN_DELTA_ITERATIONS);
     params.max_candidates = usize::MAX / 4;
     (params.delta, params.delta_factor, params.delta_min) = (0.5, 0.5, 0.05);
     params.c_max_slack = 0.0;
