@@ -248,6 +248,53 @@ fn a_loop_that_stalls_once_its_primitives_stop_growing_starts_over() {
     );
 }
 
+/// A budget of expansions for the searches after the first solution far below what
+/// unicycle1_v0's bugtrap searches expand: the first search is never cut short, every later
+/// one stops at the budget (and says so), and without it the same searches expand more.
+const IMPROVEMENT_BUDGET: usize = 200;
+
+#[test]
+fn searches_after_the_first_solution_stop_at_their_expansion_budget() {
+    let problem = Problem::load(&problem_path("unicycle1_v0", "bugtrap_0")).unwrap();
+    let free = unshortened("unicycle1_v0", 4);
+    let budgeted = PlannerParams {
+        improvement_expansions: Some(IMPROVEMENT_BUDGET),
+        ..free
+    };
+    let (with, without) = (
+        run(&problem, "unicycle1_v0", &budgeted, 0),
+        run(&problem, "unicycle1_v0", &free, 0),
+    );
+    let first = with.iterations.iter().position(|it| it.cost.is_some());
+    assert_eq!(
+        first,
+        Some(0),
+        "bugtrap is solved in its first iteration: {:?}",
+        with.iterations
+    );
+    assert!(with.iterations[0].search.expansions > IMPROVEMENT_BUDGET);
+    assert!(!with.iterations[0].search.out_of_expansions);
+    assert_eq!(with.iterations.len(), 4);
+    for it in &with.iterations[1..] {
+        assert!(it.search.expansions <= IMPROVEMENT_BUDGET, "{it:?}");
+        if it.search.out_of_expansions {
+            assert!(
+                it.search_cost.is_none(),
+                "a search cut short has no path: {it:?}"
+            );
+        }
+    }
+    assert!(with.iterations[1].search.out_of_expansions);
+    assert!(
+        without.iterations[1..]
+            .iter()
+            .any(|it| it.search.expansions > IMPROVEMENT_BUDGET && !it.search.out_of_expansions),
+        "without the budget the later searches expand more: {:?}",
+        without.iterations
+    );
+    assert_eq!(with.solutions[0].cost, without.solutions[0].cost);
+}
+
 /// Iterations of the test below: on car1_v0/parallelpark_0 (seed 0, searches pruned at the best
 /// cost itself) the searches after the first solution find no path now and then.
 const REDRAWN_DELTA_ITERATIONS: usize = 8;

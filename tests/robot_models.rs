@@ -5,7 +5,8 @@ mod common;
 
 use common::{fixture, vector};
 use dbtrain::robot::{
-    MAX_NX, Robot, finite_difference_jacobians, robot_by_name, robot_names, wrap_angle,
+    MAX_NX, Robot, finite_difference_jacobians, robot_by_name, robot_names, within_distance,
+    wrap_angle,
 };
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -79,6 +80,35 @@ fn distance_and_lower_bound_time_match_dynobench() {
                 "{name} lower_bound_time case {k}"
             );
             assert!((robot.distance(&b, &a) - d).abs() <= 1e-12, "symmetric");
+        }
+    }
+}
+
+/// The search's early-exit test gives the verdict of the full distance for every radius,
+/// at the distance itself (the boundary) and around it.
+#[test]
+fn within_distance_agrees_with_the_distance() {
+    let mut rng = ChaCha8Rng::seed_from_u64(3);
+    for name in robot_names() {
+        let robot = robot_by_name(name).unwrap();
+        for _ in 0..2000 {
+            let (a, _) = random_state(robot.as_ref(), &mut rng);
+            let (b, _) = random_state(robot.as_ref(), &mut rng);
+            let d = robot.distance(&a, &b);
+            let radii = [
+                0.0,
+                d,
+                d * (1.0 - 1e-12),
+                d * (1.0 + 1e-12),
+                rng.random_range(0.0..2.0 * d),
+            ];
+            for radius in radii {
+                assert_eq!(
+                    within_distance(robot.metric(), &a, &b, radius),
+                    d <= radius,
+                    "{name}: distance {d}, radius {radius}"
+                );
+            }
         }
     }
 }

@@ -138,7 +138,12 @@ pub fn plan(args: &PlanArgs) -> anyhow::Result<bool> {
             it.search.time_s
         );
         let Some(search_cost) = it.search_cost else {
-            eprintln!("{search} -> no path (within the cost bound and the time left)");
+            let limits = if it.search.out_of_expansions {
+                "the expansion budget"
+            } else {
+                "the cost bound and the time left"
+            };
+            eprintln!("{search} -> no path (within {limits})");
             continue;
         };
         let shortened = match (it.repaired_cost, it.shortened_cost) {

@@ -56,6 +56,14 @@ pub struct PlannerParams {
     /// pieces back into its neighbourhood: on unicycle1_v0's bugtrap, the same path with one
     /// cusp too many, 0.7 s above the best known, for the last 7 of the 10 s.
     pub restart_after: usize,
+    /// Most expansions of a search once there is a solution (None: no budget but the time
+    /// limit). A search that must expand more than this to find a path under the best cost
+    /// rarely brings an improvement (car1_v0's dataset: none of 18 searches above 50 000
+    /// expansions, 5 of 45 above 30 000), and such searches were where its runs spent their time.
+    /// The first solution is never cut short. A budget that does not depend on the machine's
+    /// speed, as `max_iterations`.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub improvement_expansions: Option<usize>,
     /// The trajectory optimizer (the `[trajopt]` table).
     pub trajopt: TrajoptSettings,
 }
@@ -103,6 +111,7 @@ impl Default for PlannerParams {
             extracted_steps: (5, 20),
             c_max_slack: 0.5,
             restart_after: 0,
+            improvement_expansions: None,
             trajopt: TrajoptSettings::default(),
         }
     }
@@ -171,6 +180,9 @@ impl PlannerParams {
         if self.max_iterations == Some(0) {
             return bad("max_iterations", "must be at least 1 (or left out)");
         }
+        if self.improvement_expansions == Some(0) {
+            return bad("improvement_expansions", "must be at least 1 (or left out)");
+        }
         if self.extracted_steps.0 == 0 || self.extracted_steps.0 > self.extracted_steps.1 {
             return bad("extracted_steps", "must be [min, max] with 1 ≤ min ≤ max");
         }
@@ -238,6 +250,10 @@ pub struct PlannerOverrides {
     /// primitive tried), bounded by the best cost (0: never).
     #[arg(long, value_name = "N")]
     pub restart_after: Option<usize>,
+    /// Most expansions of a search once there is a solution (none: no budget but the time
+    /// limit); the first solution's searches are never cut short.
+    #[arg(long, value_name = "N")]
+    pub improvement_expansions: Option<usize>,
     /// The trajectory optimizer's settings (the `[planner.trajopt]` table; configs only).
     #[arg(skip)]
     pub trajopt: TrajoptOverrides,
@@ -278,6 +294,10 @@ impl PlannerOverrides {
         set(self.extracted_steps, &mut p.extracted_steps);
         set(self.c_max_slack, &mut p.c_max_slack);
         set(self.restart_after, &mut p.restart_after);
+        set(
+            self.improvement_expansions.map(Some),
+            &mut p.improvement_expansions,
+        );
         set(self.trajopt.method, &mut p.trajopt.method);
         set(self.trajopt.time_limit_s, &mut p.trajopt.time_limit_s);
         set(self.trajopt.shorten, &mut p.trajopt.shorten);

@@ -121,6 +121,7 @@ pub enum MetricTerm {
 
 impl MetricTerm {
     /// The term's (unweighted) difference between two states and its weight and rate.
+    #[inline(always)]
     fn parts(&self, a: &[f64], b: &[f64]) -> (f64, f64, f64) {
         match *self {
             MetricTerm::Position { weight, max_rate } => {
@@ -139,6 +140,38 @@ impl MetricTerm {
             } => ((a[index] - b[index]).abs(), weight, max_rate),
         }
     }
+}
+
+/// A lower bound (s) on the time to move from `a` to `b` under `metric`
+/// (`Robot::lower_bound_time`): the slowest component at its max rate. A free function so that
+/// the search, which asks it for every successor, can have it inlined.
+#[inline]
+pub fn lower_bound_time(metric: &[MetricTerm], a: &[f64], b: &[f64]) -> f64 {
+    metric
+        .iter()
+        .map(|term| {
+            let (diff, _, rate) = term.parts(a, b);
+            diff / rate
+        })
+        .fold(0.0, f64::max)
+}
+
+/// Whether the weighted distance `Σ wᵢ·|Δᵢ|` of `metric` (`Robot::distance`) between `a` and `b`
+/// is at most `radius`: the same verdict as comparing the full sum (the partial sums of
+/// non-negative terms only grow), given up at the first partial sum beyond it. For the search's
+/// duplicate and goal tests, which ask it for hundreds of pairs per expansion and must not pay a
+/// virtual call and the whole sum for each.
+#[inline]
+pub fn within_distance(metric: &[MetricTerm], a: &[f64], b: &[f64], radius: f64) -> bool {
+    let mut sum = 0.0;
+    for term in metric {
+        let (diff, weight, _) = term.parts(a, b);
+        sum += weight * diff;
+        if sum > radius {
+            return false;
+        }
+    }
+    true
 }
 
 /// |wrap(x[a] − x[b])| ≤ `limit` (rad): a limit on how far two angle components of the state
@@ -271,13 +304,7 @@ pub trait Robot: Send + Sync + std::fmt::Debug {
 
     /// A lower bound (s) on the time to move from `a` to `b`: the slowest component at its max rate.
     fn lower_bound_time(&self, a: &[f64], b: &[f64]) -> f64 {
-        self.metric()
-            .iter()
-            .map(|term| {
-                let (diff, _, rate) = term.parts(a, b);
-                diff / rate
-            })
-            .fold(0.0, f64::max)
+        lower_bound_time(self.metric(), a, b)
     }
 
     /// Canonical form: the same state with its position set to the origin.

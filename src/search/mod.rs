@@ -22,7 +22,7 @@ use serde::Serialize;
 use crate::primitive::PrimitiveLibrary;
 use crate::problem::grid::floor_cell;
 use crate::problem::{Environment, Problem};
-use crate::robot::{MAX_NX, MetricTerm, Robot, wrap_angle};
+use crate::robot::{MAX_NX, MetricTerm, Robot, lower_bound_time, within_distance, wrap_angle};
 
 /// Parameters of one db-A* search.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -77,6 +77,9 @@ pub struct SearchStats {
     pub nn_queries: usize,
     /// Wall time (s).
     pub time_s: f64,
+    /// Whether the search stopped at its budget of expansions (`SearchParams::max_expansions`)
+    /// rather than by running out of nodes or time.
+    pub out_of_expansions: bool,
 }
 
 impl SearchStats {
@@ -344,17 +347,15 @@ pub fn search(
     let merge_radius = (1.0 - params.alpha) * delta;
     let apply_radius = params.alpha * delta;
     let position_weight = position_weight(robot);
+    let metric = robot.metric();
     let mut grid = DuplicateGrid::new(robot, problem.environment(), merge_radius);
     let env = &problem.environment();
     let roadmap = RoadmapHeuristic::new(
         problem,
         (env.max[0] - env.min[0]).max(env.max[1] - env.min[1]) / 200.0,
     );
-    let heuristic = |s: &[f64]| {
-        robot
-            .lower_bound_time(s, &problem.goal)
-            .max(roadmap.time_to_goal(s))
-    };
+    let heuristic =
+        |s: &[f64]| lower_bound_time(metric, s, &problem.goal).max(roadmap.time_to_goal(s));
 
     // Farthest any primitive moves from its start (m): bounds where the goal can be met.
     let max_reach = library
@@ -393,15 +394,17 @@ pub fn search(
         if node.closed || g > node.g {
             continue;
         }
-        if node.goal || robot.distance(&node.state[..nx], &problem.goal) <= delta {
+        if node.goal || within_distance(metric, &node.state[..nx], &problem.goal, delta) {
             outcome_goal = Some(id);
             break;
         }
         nodes[id as usize].closed = true;
         stats.expansions += 1;
-        if stats.expansions >= params.max_expansions
-            || (stats.expansions % 64 == 0 && clock.elapsed().as_secs_f64() > params.time_limit_s)
-        {
+        if stats.expansions >= params.max_expansions {
+            stats.out_of_expansions = true;
+            break;
+        }
+        if stats.expansions % 64 == 0 && clock.elapsed().as_secs_f64() > params.time_limit_s {
             break;
         }
         let x = &node.state[..nx];
@@ -424,7 +427,7 @@ pub fn search(
             let prim = &library.primitives[m as usize];
             moved[..nx].copy_from_slice(prim.start());
             robot.translate(&mut moved[..nx], offset);
-            let g_base = node.g + robot.lower_bound_time(x, &moved[..nx]);
+            let g_base = node.g + lower_bound_time(metric, x, &moved[..nx]);
             // The goal inside the primitive (distances only) decides where it ends.
             let mut reached = prim.len();
             let mut goal_inside = false;
@@ -432,7 +435,7 @@ pub fn search(
                 for k in 1..=prim.len() {
                     moved[..nx].copy_from_slice(prim.state(k));
                     robot.translate(&mut moved[..nx], offset);
-                    if robot.distance(&moved[..nx], &problem.goal) <= delta {
+                    if within_distance(metric, &moved[..nx], &problem.goal, delta) {
                         (reached, goal_inside) = (k, true);
                         break;
                     }
@@ -453,7 +456,7 @@ pub fn search(
             // Duplicate detection within (1−α)·δ, before paying for collision checks.
             stats.nn_queries += 1;
             let duplicate = grid.find(&state[..nx], goal_inside, |o| {
-                robot.distance(o, &state[..nx]) <= merge_radius
+                within_distance(metric, o, &state[..nx], merge_radius)
             });
             if let Some(other) = duplicate
                 && (nodes[other as usize].g <= g_new || nodes[other as usize].closed)
