@@ -234,11 +234,15 @@ fn a_bench_compares_runs_each_against_the_same_baseline() {
     ]);
     let stdout = String::from_utf8_lossy(&output.stdout);
     let rows: Vec<&str> = stdout.lines().filter(|l| l.starts_with("| `")).collect();
-    assert_eq!(rows.len(), 2, "{stdout}");
-    assert!(
-        rows[0].contains("rel_cost+rel_loc") && rows[1].contains("(none)"),
-        "{stdout}"
-    );
+    // Two runs in the wall-time table, the same two in the work-unit one.
+    assert_eq!(rows.len(), 4, "{stdout}");
+    for pair in rows.chunks(2) {
+        assert!(
+            pair[0].contains("rel_cost+rel_loc") && pair[1].contains("(none)"),
+            "{stdout}"
+        );
+    }
+    assert!(stdout.contains("r_d work (%)"), "{stdout}");
     // Each run has its own bench, and their baselines are the same trials.
     let baseline = |folder: &str| -> Vec<String> {
         outcomes(&out.join("runs").join(folder))

@@ -88,5 +88,7 @@ fn markdown(config: &BenchConfig, compared: &[Compared]) -> String {
     );
     let refs: Vec<_> = rows.iter().collect();
     text.push_str(&super::report::table(&refs, "run (conditions)"));
+    text.push_str("\nThe same durations in work units (load-independent: runs taken under different loads compare):\n\n");
+    text.push_str(&super::report::work_table(&refs, "run (conditions)"));
     text
 }

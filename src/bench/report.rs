@@ -58,6 +58,11 @@ pub struct Summary {
     pub regret: [Option<Spread>; 4],
     /// Inference time of the model arm (s).
     pub inference: Option<Spread>,
+    /// Time to the first solution in work units (s, `planner::Work`) of the solved trials, per
+    /// arm: the planning loop only, the same on any machine under any load.
+    pub duration_work: [Option<Spread>; 2],
+    /// The model's regret (%) in work units: duration, and duration with sampling.
+    pub work_regret: [Option<Spread>; 2],
 }
 
 /// A trial's value of one metric (None when it has no solution).
@@ -71,6 +76,10 @@ const METRICS: [(&str, Metric); 4] = [
     ("best cost", |t| t.best_cost),
     ("duration + sampling", Trial::duration_with_sampling_s),
 ];
+
+/// The same durations in work units: the load-independent regrets that compare runs taken
+/// under different loads.
+const WORK_METRICS: [Metric; 2] = [|t| t.duration_work_s, Trial::duration_work_with_sampling_s];
 
 /// The model's regrets (%) in `metric` over `trials` (one group: a table and setting): for each
 /// solved model trial, 100·(x − m)/m with m the median of the solved baseline trials on the
@@ -113,6 +122,8 @@ fn summary(table: &str, label: &str, group: &[&Trial]) -> Summary {
         best_cost: per_arm(|t| t.best_cost),
         regret: METRICS.map(|(_, f)| Spread::of(&regrets(group, f))),
         inference: Spread::of(&arm(Arm::Model).map(|t| t.inference_s).collect::<Vec<_>>()),
+        duration_work: per_arm(|t| t.duration_work_s),
+        work_regret: WORK_METRICS.map(|f| Spread::of(&regrets(group, f))),
     }
 }
 
@@ -159,29 +170,57 @@ fn spread(s: &Option<Spread>, digits: usize) -> String {
     }
 }
 
-/// A bench table: one row per summary, labelled in the column `first`.
-pub(super) fn table(rows: &[&Summary], first: &str) -> String {
+/// One column of a bench table: its header and a row's cell.
+type Column = (&'static str, fn(&Summary) -> String);
+
+/// The main table's columns: success, durations and best costs of both arms, the regrets.
+const MAIN_COLUMNS: [Column; 11] = [
+    ("p_B (%)", |r| format!("{:.1}", r.success[0])),
+    ("p_M (%)", |r| format!("{:.1}", r.success[1])),
+    ("d_B (s)", |r| spread(&r.duration[0], 2)),
+    ("d_M (s)", |r| spread(&r.duration[1], 2)),
+    ("d_M + sampling (s)", |r| {
+        spread(&r.duration_with_sampling[1], 2)
+    }),
+    ("c_best B (s)", |r| spread(&r.best_cost[0], 1)),
+    ("c_best M (s)", |r| spread(&r.best_cost[1], 1)),
+    ("r_d (%)", |r| spread(&r.regret[0], 1)),
+    ("r_d + sampling (%)", |r| spread(&r.regret[3], 1)),
+    ("r_c first (%)", |r| spread(&r.regret[1], 1)),
+    ("r_c best (%)", |r| spread(&r.regret[2], 1)),
+];
+
+/// The load-independent companion: the durations and their regrets in work units.
+const WORK_COLUMNS: [Column; 4] = [
+    ("d_B work (s)", |r| spread(&r.duration_work[0], 2)),
+    ("d_M work (s)", |r| spread(&r.duration_work[1], 2)),
+    ("r_d work (%)", |r| spread(&r.work_regret[0], 1)),
+    ("r_d work + sampling (%)", |r| spread(&r.work_regret[1], 1)),
+];
+
+/// A Markdown table of `columns`, one row per summary, labelled in the column `first`.
+fn columns_table(rows: &[&Summary], first: &str, columns: &[Column]) -> String {
+    let headers: Vec<&str> = columns.iter().map(|(header, _)| *header).collect();
     let mut out = format!(
-        "| {first} | p_B (%) | p_M (%) | d_B (s) | d_M (s) | d_M + sampling (s) | c_best B (s) | c_best M (s) | r_d (%) | r_d + sampling (%) | r_c first (%) | r_c best (%) |\n|---|---|---|---|---|---|---|---|---|---|---|---|\n"
+        "| {first} | {} |\n|---|{}\n",
+        headers.join(" | "),
+        "---|".repeat(columns.len())
     );
     for r in rows {
-        out.push_str(&format!(
-            "| {} | {:.1} | {:.1} | {} | {} | {} | {} | {} | {} | {} | {} | {} |\n",
-            r.label,
-            r.success[0],
-            r.success[1],
-            spread(&r.duration[0], 2),
-            spread(&r.duration[1], 2),
-            spread(&r.duration_with_sampling[1], 2),
-            spread(&r.best_cost[0], 1),
-            spread(&r.best_cost[1], 1),
-            spread(&r.regret[0], 1),
-            spread(&r.regret[3], 1),
-            spread(&r.regret[1], 1),
-            spread(&r.regret[2], 1),
-        ));
+        let cells: Vec<String> = columns.iter().map(|(_, cell)| cell(r)).collect();
+        out.push_str(&format!("| {} | {} |\n", r.label, cells.join(" | ")));
     }
     out
+}
+
+/// A bench table: one row per summary, labelled in the column `first`.
+pub(super) fn table(rows: &[&Summary], first: &str) -> String {
+    columns_table(rows, first, &MAIN_COLUMNS)
+}
+
+/// The same rows' durations and duration regrets in work units.
+pub(super) fn work_table(rows: &[&Summary], first: &str) -> String {
+    columns_table(rows, first, &WORK_COLUMNS)
 }
 
 /// `report.md`: how the bench was run, where, and its tables.
@@ -249,7 +288,16 @@ pub fn markdown(
         out.push_str(&table(&canonical, "instance"));
         out.push('\n');
     }
-    out.push_str(&work_units_line(trials));
+    if !summaries.is_empty() {
+        out.push_str("## The same durations in work units\n\n");
+        out.push_str(&work_units_line(trials));
+        let rows: Vec<&Summary> = summaries.iter().collect();
+        out.push_str(&work_table(
+            &rows,
+            "setting (random) or instance (canonical)",
+        ));
+        out.push('\n');
+    }
     let per_instance = random_instances(trials);
     if !per_instance.is_empty() {
         out.push_str(&format!(
@@ -488,6 +536,34 @@ mod tests {
         // Failed trials count in the success rate: 3 of 5 baseline trials, 3 of 4 model trials.
         assert_eq!(row.success, [60.0, 75.0]);
         assert_eq!(row.regret[0].map(|s| s.median), Some(0.0));
+    }
+
+    #[test]
+    fn work_unit_regrets_use_the_counted_work() {
+        let mut trials = [
+            trial("a", Arm::Baseline, Some(1.0), 10.0),
+            trial("a", Arm::Model, Some(1.0), 10.0),
+        ];
+        // Wall times equal, counted work halved, its sampling a tenth of the baseline's work.
+        trials[0].duration_work_s = Some(2.0);
+        trials[1].duration_work_s = Some(1.0);
+        trials[1].inference_work_s = 0.2;
+        let row = &summarize(&trials)[0];
+        assert_eq!(row.regret[0].map(|s| s.median), Some(0.0));
+        assert_eq!(row.work_regret[0].map(|s| s.median), Some(-50.0));
+        let with_sampling = row.work_regret[1].map(|s| s.median).unwrap();
+        assert!((with_sampling + 40.0).abs() < 1e-9, "{with_sampling}");
+        assert_eq!(row.duration_work[0].map(|s| s.median), Some(2.0));
+        let main = table(&[row], "setting");
+        assert!(
+            main.starts_with("| setting | p_B (%) | p_M (%) | d_B (s) | d_M (s) | d_M + sampling (s) | c_best B (s) | c_best M (s) | r_d (%) | r_d + sampling (%) | r_c first (%) | r_c best (%) |\n|---|---|---|---|---|---|---|---|---|---|---|---|\n| default | 100.0 | 100.0 | 1.00 [1.00, 1.00] |"),
+            "{main}"
+        );
+        let text = work_table(&[row], "setting");
+        assert!(
+            text.contains("| default | 2.00 [2.00, 2.00] | 1.00 [1.00, 1.00] | -50.0"),
+            "{text}"
+        );
     }
 
     #[test]
