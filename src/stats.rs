@@ -66,6 +66,44 @@ impl Spread {
     }
 }
 
+/// A 95 % interval for the median of a sample that comes in groups (a bench row's regrets, one
+/// group per instance): the 2.5 % and 97.5 % quantiles of the medians of `resamples` bootstrap
+/// resamples that draw whole groups with replacement — or, with a single group, its values —
+/// from `seed`, so the same sample always gets the same interval. Trials on one instance share
+/// its difficulty, so drawing instances rather than trials keeps the interval from claiming more
+/// certainty than the instances give: it says how far the median could move on other instances
+/// drawn alike. None when there is no finite value.
+pub fn median_interval(groups: &[Vec<f64>], resamples: usize, seed: u64) -> Option<(f64, f64)> {
+    use rand::RngExt;
+    let groups: Vec<Vec<f64>> = groups
+        .iter()
+        .map(|g| {
+            g.iter()
+                .copied()
+                .filter(|x| x.is_finite())
+                .collect::<Vec<_>>()
+        })
+        .filter(|g| !g.is_empty())
+        .collect();
+    let units: Vec<&[f64]> = match groups.as_slice() {
+        [] => return None,
+        [only] => only.chunks(1).collect(),
+        many => many.iter().map(Vec::as_slice).collect(),
+    };
+    let mut rng = crate::seed::rng_for(seed, 0);
+    let mut pooled = Vec::new();
+    let medians: Vec<f64> = (0..resamples.max(1))
+        .filter_map(|_| {
+            pooled.clear();
+            for _ in 0..units.len() {
+                pooled.extend_from_slice(units[rng.random_range(0..units.len())]);
+            }
+            median(&pooled)
+        })
+        .collect();
+    Some((quantile(&medians, 0.025)?, quantile(&medians, 0.975)?))
+}
+
 /// Spearman's rank correlation of paired samples (ties get their mean rank): how well one
 /// measure orders the runs as the other does (1: the same order), e.g. work units against wall
 /// time. None for fewer than two pairs or a constant sample.
@@ -130,6 +168,26 @@ mod tests {
     fn medians_per_key_skip_keys_without_finite_values() {
         let m = medians_by_key([(2, 4.0), (1, 1.0), (2, 8.0), (1, 3.0), (3, f64::NAN)]);
         assert_eq!(m.into_iter().collect::<Vec<_>>(), vec![(1, 2.0), (2, 6.0)]);
+    }
+
+    #[test]
+    fn median_intervals_resample_whole_groups_reproducibly() {
+        // Ten instances, ten trials each that agree within the instance (levels −45, −35, …, 45):
+        // the interval holds the median (0) and stays within the levels.
+        let groups: Vec<Vec<f64>> = (0..10).map(|i| vec![10.0 * i as f64 - 45.0; 10]).collect();
+        let (low, high) = median_interval(&groups, 2000, 7).unwrap();
+        assert!(low < 0.0 && high > 0.0, "{low} {high}");
+        assert!(low >= -45.0 && high <= 45.0, "{low} {high}");
+        assert_eq!(median_interval(&groups, 2000, 7), Some((low, high)));
+        // Resampling trials instead (one group of the same hundred values) claims more certainty.
+        let one = vec![groups.concat()];
+        let (l1, h1) = median_interval(&one, 2000, 7).unwrap();
+        assert!(h1 - l1 < high - low, "{l1} {h1} against {low} {high}");
+        // Identical instances leave no doubt; NaN and empty groups carry nothing.
+        let same = vec![vec![3.0, f64::NAN], vec![3.0], vec![]];
+        assert_eq!(median_interval(&same, 100, 1), Some((3.0, 3.0)));
+        assert_eq!(median_interval(&[vec![f64::NAN]], 100, 1), None);
+        assert_eq!(median_interval(&[], 100, 1), None);
     }
 
     #[test]

@@ -234,8 +234,8 @@ fn a_bench_compares_runs_each_against_the_same_baseline() {
     ]);
     let stdout = String::from_utf8_lossy(&output.stdout);
     let rows: Vec<&str> = stdout.lines().filter(|l| l.starts_with("| `")).collect();
-    // Two runs in the wall-time table, the same two in the work-unit one.
-    assert_eq!(rows.len(), 4, "{stdout}");
+    // Two runs in the wall-time table, the same two in the work-unit and interval ones.
+    assert_eq!(rows.len(), 6, "{stdout}");
     for pair in rows.chunks(2) {
         assert!(
             pair[0].contains("rel_cost+rel_loc") && pair[1].contains("(none)"),
@@ -243,6 +243,7 @@ fn a_bench_compares_runs_each_against_the_same_baseline() {
         );
     }
     assert!(stdout.contains("r_d work (%)"), "{stdout}");
+    assert!(stdout.contains("95 % interval"), "{stdout}");
     // Each run has its own bench, and their baselines are the same trials.
     let baseline = |folder: &str| -> Vec<String> {
         outcomes(&out.join("runs").join(folder))

@@ -90,5 +90,8 @@ fn markdown(config: &BenchConfig, compared: &[Compared]) -> String {
     text.push_str(&super::report::table(&refs, "run (conditions)"));
     text.push_str("\nThe same durations in work units (load-independent: runs taken under different loads compare):\n\n");
     text.push_str(&super::report::work_table(&refs, "run (conditions)"));
+    text.push_str("\nThe median regrets with their 95 % intervals over the instances. ");
+    text.push_str(super::report::INTERVAL_NOTE);
+    text.push_str(&super::report::interval_table(&refs, "run (conditions)"));
     text
 }

@@ -2,7 +2,9 @@
 //! paper's regret r_x = 100·(x − x̃_baseline)/x̃_baseline per instance (§VI).
 
 use super::{Arm, BenchConfig, Trial};
-use crate::stats::{Spread, medians_by_key, rank_correlation};
+use std::collections::BTreeMap;
+
+use crate::stats::{Spread, median_interval, medians_by_key, rank_correlation};
 
 /// The machine a bench ran on, for the report.
 #[derive(Debug, Clone, PartialEq)]
@@ -63,6 +65,9 @@ pub struct Summary {
     pub duration_work: [Option<Spread>; 2],
     /// The model's regret (%) in work units: duration, and duration with sampling.
     pub work_regret: [Option<Spread>; 2],
+    /// 95 % intervals of the median regrets (`regret`, then `work_regret`), resampling the
+    /// row's instances: how far each median could move on other instances drawn alike.
+    pub regret_interval: [Option<(f64, f64)>; 6],
 }
 
 /// A trial's value of one metric (None when it has no solution).
@@ -86,6 +91,14 @@ const WORK_METRICS: [Metric; 2] = [|t| t.duration_work_s, Trial::duration_work_w
 /// same instance. Trials without a solution, or on an instance the baseline never solved, have
 /// none (paper §VI); they count in the success rates instead.
 pub fn regrets(trials: &[&Trial], metric: Metric) -> Vec<f64> {
+    instance_regrets(trials, metric)
+        .into_iter()
+        .map(|(_, r)| r)
+        .collect()
+}
+
+/// `regrets`, each with its instance.
+fn instance_regrets<'a>(trials: &[&'a Trial], metric: Metric) -> Vec<(&'a str, f64)> {
     let baseline = medians_by_key(
         trials
             .iter()
@@ -97,9 +110,25 @@ pub fn regrets(trials: &[&Trial], metric: Metric) -> Vec<f64> {
         .filter(|t| t.arm == Arm::Model && t.solved)
         .filter_map(|t| {
             let m = *baseline.get(t.instance.as_str())?;
-            Some(100.0 * (metric(t)? - m) / m.max(1e-12))
+            Some((t.instance.as_str(), 100.0 * (metric(t)? - m) / m.max(1e-12)))
         })
         .collect()
+}
+
+/// Bootstrap resamples behind a regret interval, and their fixed seed (the same trials give the
+/// same report).
+const INTERVAL_RESAMPLES: usize = 2000;
+const INTERVAL_SEED: u64 = 0x0064_7265_6772_6574;
+
+/// The 95 % interval of the median regret in `metric` over `trials`, resampling instances
+/// (`stats::median_interval`).
+fn regret_interval(trials: &[&Trial], metric: Metric) -> Option<(f64, f64)> {
+    let mut by_instance: BTreeMap<&str, Vec<f64>> = BTreeMap::new();
+    for (instance, r) in instance_regrets(trials, metric) {
+        by_instance.entry(instance).or_default().push(r);
+    }
+    let groups: Vec<Vec<f64>> = by_instance.into_values().collect();
+    median_interval(&groups, INTERVAL_RESAMPLES, INTERVAL_SEED)
 }
 
 fn summary(table: &str, label: &str, group: &[&Trial]) -> Summary {
@@ -124,6 +153,15 @@ fn summary(table: &str, label: &str, group: &[&Trial]) -> Summary {
         inference: Spread::of(&arm(Arm::Model).map(|t| t.inference_s).collect::<Vec<_>>()),
         duration_work: per_arm(|t| t.duration_work_s),
         work_regret: WORK_METRICS.map(|f| Spread::of(&regrets(group, f))),
+        regret_interval: [
+            METRICS[0].1,
+            METRICS[1].1,
+            METRICS[2].1,
+            METRICS[3].1,
+            WORK_METRICS[0],
+            WORK_METRICS[1],
+        ]
+        .map(|f| regret_interval(group, f)),
     }
 }
 
@@ -198,6 +236,34 @@ const WORK_COLUMNS: [Column; 4] = [
     ("r_d work + sampling (%)", |r| spread(&r.work_regret[1], 1)),
 ];
 
+/// The median regrets with their 95 % intervals over instances (`Summary::regret_interval`).
+const INTERVAL_COLUMNS: [Column; 6] = [
+    ("r_d (%)", |r| interval(&r.regret[0], r.regret_interval[0])),
+    ("r_d + sampling (%)", |r| {
+        interval(&r.regret[3], r.regret_interval[3])
+    }),
+    ("r_c first (%)", |r| {
+        interval(&r.regret[1], r.regret_interval[1])
+    }),
+    ("r_c best (%)", |r| {
+        interval(&r.regret[2], r.regret_interval[2])
+    }),
+    ("r_d work (%)", |r| {
+        interval(&r.work_regret[0], r.regret_interval[4])
+    }),
+    ("r_d work + sampling (%)", |r| {
+        interval(&r.work_regret[1], r.regret_interval[5])
+    }),
+];
+
+/// A median and its interval as a cell: `median (low to high)`, or `—` without either.
+fn interval(s: &Option<Spread>, bounds: Option<(f64, f64)>) -> String {
+    match (s, bounds) {
+        (Some(s), Some((low, high))) => format!("{:.1} ({low:.1} to {high:.1})", s.median),
+        _ => "—".to_string(),
+    }
+}
+
 /// A Markdown table of `columns`, one row per summary, labelled in the column `first`.
 fn columns_table(rows: &[&Summary], first: &str, columns: &[Column]) -> String {
     let headers: Vec<&str> = columns.iter().map(|(header, _)| *header).collect();
@@ -221,6 +287,14 @@ pub(super) fn table(rows: &[&Summary], first: &str) -> String {
 /// The same rows' durations and duration regrets in work units.
 pub(super) fn work_table(rows: &[&Summary], first: &str) -> String {
     columns_table(rows, first, &WORK_COLUMNS)
+}
+
+/// What the median-regret intervals mean, above their table.
+pub(super) const INTERVAL_NOTE: &str = "Each cell: the median regret and its 95 % interval, the 2.5 % and 97.5 % quantiles of the medians of 2000 bootstrap resamples of the row's instances, each instance's trials kept together (a canonical row, one instance, resamples its trials). It says how far the median could move on other instances drawn alike: two runs whose intervals overlap widely are not told apart by these instances, and a target outside a row's interval is met or missed beyond their spread.\n\n";
+
+/// The same rows' median regrets with their 95 % intervals.
+pub(super) fn interval_table(rows: &[&Summary], first: &str) -> String {
+    columns_table(rows, first, &INTERVAL_COLUMNS)
 }
 
 /// `report.md`: how the bench was run, where, and its tables.
@@ -293,6 +367,12 @@ pub fn markdown(
         out.push_str(&work_units_line(trials));
         let rows: Vec<&Summary> = summaries.iter().collect();
         out.push_str(&work_table(
+            &rows,
+            "setting (random) or instance (canonical)",
+        ));
+        out.push_str("\n## How sure the median regrets are\n\n");
+        out.push_str(INTERVAL_NOTE);
+        out.push_str(&interval_table(
             &rows,
             "setting (random) or instance (canonical)",
         ));
@@ -564,6 +644,37 @@ mod tests {
             text.contains("| default | 2.00 [2.00, 2.00] | 1.00 [1.00, 1.00] | -50.0"),
             "{text}"
         );
+    }
+
+    #[test]
+    fn regret_intervals_resample_the_rows_instances() {
+        // Two instances, the model halving one's duration and matching the other's.
+        let mut trials = Vec::new();
+        for (instance, model) in [("a", 1.0), ("b", 2.0)] {
+            for _ in 0..3 {
+                trials.push(trial(instance, Arm::Baseline, Some(2.0), 10.0));
+                trials.push(trial(instance, Arm::Model, Some(model), 10.0));
+            }
+        }
+        let row = &summarize(&trials)[0];
+        // Pooled, the median regret is −25 %; a resample of the two instances is a, b or both.
+        assert_eq!(row.regret[0].map(|s| s.median), Some(-25.0));
+        assert_eq!(row.regret_interval[0], Some((-50.0, 0.0)));
+        // Costs are the same in both arms: no doubt about a zero regret.
+        assert_eq!(row.regret_interval[1], Some((0.0, 0.0)));
+        let text = interval_table(&[row], "setting");
+        assert!(
+            text.contains("| default | -25.0 (-50.0 to 0.0) |"),
+            "{text}"
+        );
+        // Without a solved model trial there is neither a median nor an interval.
+        let unsolved = [
+            trial("a", Arm::Baseline, Some(2.0), 10.0),
+            trial("a", Arm::Model, None, 0.0),
+        ];
+        let row = &summarize(&unsolved)[0];
+        assert_eq!(row.regret_interval, [None; 6]);
+        assert!(interval_table(&[row], "setting").contains("| default | — |"));
     }
 
     #[test]
