@@ -1,9 +1,9 @@
 //! The bench's tables and plots: success per arm, durations and costs with their spread, and the
 //! paper's regret r_x = 100·(x − x̃_baseline)/x̃_baseline per instance (§VI).
 
-use super::{Arm, BenchConfig, Trial};
 use std::collections::BTreeMap;
 
+use super::{Arm, BenchConfig, Trial};
 use crate::stats::{Spread, median_interval, medians_by_key, rank_correlation};
 
 /// The machine a bench ran on, for the report.
