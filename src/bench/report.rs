@@ -120,15 +120,20 @@ fn instance_regrets<'a>(trials: &[&'a Trial], metric: Metric) -> Vec<(&'a str, f
 const INTERVAL_RESAMPLES: usize = 2000;
 const INTERVAL_SEED: u64 = 0x0064_7265_6772_6574;
 
-/// The 95 % interval of the median regret in `metric` over `trials`, resampling instances
-/// (`stats::median_interval`).
-fn regret_interval(trials: &[&Trial], metric: Metric) -> Option<(f64, f64)> {
+/// The spread of the model's regrets in `metric` over `trials`, and the 95 % interval of their
+/// median, resampling instances (`stats::median_interval`).
+fn regret_spread(trials: &[&Trial], metric: Metric) -> (Option<Spread>, Option<(f64, f64)>) {
+    let pairs = instance_regrets(trials, metric);
+    let values: Vec<f64> = pairs.iter().map(|&(_, r)| r).collect();
     let mut by_instance: BTreeMap<&str, Vec<f64>> = BTreeMap::new();
-    for (instance, r) in instance_regrets(trials, metric) {
+    for (instance, r) in pairs {
         by_instance.entry(instance).or_default().push(r);
     }
     let groups: Vec<Vec<f64>> = by_instance.into_values().collect();
-    median_interval(&groups, INTERVAL_RESAMPLES, INTERVAL_SEED)
+    (
+        Spread::of(&values),
+        median_interval(&groups, INTERVAL_RESAMPLES, INTERVAL_SEED),
+    )
 }
 
 fn summary(table: &str, label: &str, group: &[&Trial]) -> Summary {
@@ -137,6 +142,8 @@ fn summary(table: &str, label: &str, group: &[&Trial]) -> Summary {
         [Arm::Baseline, Arm::Model]
             .map(|a| Spread::of(&arm(a).filter_map(|t| f(t)).collect::<Vec<_>>()))
     };
+    let regret = METRICS.map(|(_, f)| regret_spread(group, f));
+    let work_regret = WORK_METRICS.map(|f| regret_spread(group, f));
     let success = [Arm::Baseline, Arm::Model].map(|a| {
         let n = arm(a).count();
         100.0 * arm(a).filter(|t| t.solved).count() as f64 / n.max(1) as f64
@@ -149,19 +156,18 @@ fn summary(table: &str, label: &str, group: &[&Trial]) -> Summary {
         duration: per_arm(|t| t.duration_s),
         duration_with_sampling: per_arm(Trial::duration_with_sampling_s),
         best_cost: per_arm(|t| t.best_cost),
-        regret: METRICS.map(|(_, f)| Spread::of(&regrets(group, f))),
+        regret: regret.map(|(s, _)| s),
         inference: Spread::of(&arm(Arm::Model).map(|t| t.inference_s).collect::<Vec<_>>()),
         duration_work: per_arm(|t| t.duration_work_s),
-        work_regret: WORK_METRICS.map(|f| Spread::of(&regrets(group, f))),
+        work_regret: work_regret.map(|(s, _)| s),
         regret_interval: [
-            METRICS[0].1,
-            METRICS[1].1,
-            METRICS[2].1,
-            METRICS[3].1,
-            WORK_METRICS[0],
-            WORK_METRICS[1],
-        ]
-        .map(|f| regret_interval(group, f)),
+            regret[0].1,
+            regret[1].1,
+            regret[2].1,
+            regret[3].1,
+            work_regret[0].1,
+            work_regret[1].1,
+        ],
     }
 }
 
