@@ -1,8 +1,10 @@
 //! The trajectory optimizer alone, on its corpus (`benches/corpus/<robot>.msgpack`, written by
 //! `dbtrain corpus`): every method on every entry, free final time as the planner calls it. Per
 //! robot and method: success (the output passes `check`), median and p90 time per call, median
-//! SQP iterations, the share of the time inside the QP solver, and the median cost ratio against
-//! the first method on the entries both solved. Then what `shorten` (which the planner runs after
+//! SQP iterations, the share of the time inside the QP solver, the trajectory steps evaluated
+//! per step factorized (the merit evaluations per linear solve: counted, so it does not depend
+//! on the machine's load), and the median cost ratio against the first method on the entries
+//! both solved. Then what `shorten` (which the planner runs after
 //! every feasible repair) adds: how many solved entries it shortened, the median ratio of the
 //! cost after it to the repair's, and the time per call with it. A failed call counts as failed,
 //! never dropped.
@@ -26,6 +28,9 @@ struct Call {
     time_s: f64,
     solver_s: f64,
     iterations: usize,
+    /// The optimizer's counted work: trajectory steps evaluated and factorized.
+    evaluated_steps: usize,
+    factored_steps: usize,
     cost: f64,
     /// Time of the call to `shorten` that follows a feasible repair in the planner (s).
     shortening_s: f64,
@@ -49,10 +54,10 @@ fn main() {
         .filter(|m| method_filter.is_empty() || method_filter.iter().any(|f| f == m.name()))
         .collect();
     println!(
-        "| robot | method | entries | success | median time (s) | p90 time (s) | median iterations | solver share | median cost ratio vs {} | shortened | median cost shortened / repaired | median time with shortening (s) | p90 |",
+        "| robot | method | entries | success | median time (s) | p90 time (s) | median iterations | solver share | steps evaluated per step factored | median cost ratio vs {} | shortened | median cost shortened / repaired | median time with shortening (s) | p90 |",
         methods[0].name()
     );
-    println!("|---|---|---|---|---|---|---|---|---|---|---|---|---|");
+    println!("|---|---|---|---|---|---|---|---|---|---|---|---|---|---|");
     for robot in dbtrain::robot::robot_names() {
         let path = common::repo(&format!("benches/corpus/{robot}.msgpack"));
         if !path.exists() || !(filter.is_empty() || filter.iter().any(|f| f == robot)) {
@@ -102,6 +107,8 @@ fn main() {
                         time_s,
                         solver_s: result.qp.solve_s,
                         iterations: result.iterations,
+                        evaluated_steps: result.qp.evaluated_steps,
+                        factored_steps: result.qp.factored_steps,
                         cost: if report.feasible {
                             report.cost
                         } else {
@@ -113,6 +120,8 @@ fn main() {
             let times: Vec<f64> = calls.iter().map(|c| c.time_s).collect();
             let iterations: Vec<f64> = calls.iter().map(|c| c.iterations as f64).collect();
             let solver: f64 = calls.iter().map(|c| c.solver_s).sum();
+            let evaluated: usize = calls.iter().map(|c| c.evaluated_steps).sum();
+            let factored: usize = calls.iter().map(|c| c.factored_steps).sum();
             let costs: Vec<f64> = calls.iter().map(|c| c.cost).collect();
             let ratio = if m == 0 {
                 first_costs = costs;
@@ -138,7 +147,7 @@ fn main() {
             let with_shortening: Vec<f64> =
                 calls.iter().map(|c| c.time_s + c.shortening_s).collect();
             println!(
-                "| {robot} | {} | {} | {}/{} | {:.3} | {:.3} | {:.0} | {:.0} % | {ratio} | {}/{} | {:.3} | {:.3} | {:.3} |",
+                "| {robot} | {} | {} | {}/{} | {:.3} | {:.3} | {:.0} | {:.0} % | {:.2} | {ratio} | {}/{} | {:.3} | {:.3} | {:.3} |",
                 method.name(),
                 calls.len(),
                 calls.iter().filter(|c| c.solved).count(),
@@ -147,6 +156,7 @@ fn main() {
                 quantile(&times, 0.9),
                 quantile(&iterations, 0.5),
                 100.0 * solver / times.iter().sum::<f64>(),
+                evaluated as f64 / factored.max(1) as f64,
                 shortened.iter().filter(|r| **r < 1.0).count(),
                 shortened.len(),
                 quantile(&shortened, 0.5),

@@ -82,9 +82,26 @@ struct Multipliers {
     penalty: f64,
 }
 
+impl Multipliers {
+    /// A lower bound on the constraints' share of the merit, whatever the trajectory: a
+    /// dynamics term λc + μc²/2 is at least −λ²/(2μ), an inequality term
+    /// (max(0, ν + μg)² − ν²)/(2μ) at least −ν²/(2μ). With it, an evaluation can stop as soon
+    /// as what it has summed already exceeds what the line search would accept.
+    fn merit_floor(&self) -> f64 {
+        let squares: f64 = self
+            .dynamics
+            .iter()
+            .chain(&self.inequalities)
+            .map(|v| v * v)
+            .sum();
+        -squares / (2.0 * self.penalty)
+    }
+}
+
 /// What one evaluation of the augmented Lagrangian found.
 struct Evaluation {
-    /// The augmented Lagrangian's value.
+    /// The augmented Lagrangian's value; +∞ when the evaluation stopped early because the
+    /// value was sure to exceed its cap (the violations are then those of the part walked).
     merit: f64,
     /// Largest dynamics residual.
     dynamics: f64,
@@ -166,11 +183,16 @@ trait Sink {
     fn inequality(&mut self, row: usize, value: f64, terms: &[(usize, f64)]);
     /// Whether the sink needs derivatives (signed-distance gradients cost a query each).
     fn wants_derivatives(&self) -> bool;
+    /// Whether the walk may stop here: what the sink computes is already known.
+    fn finished(&self) -> bool {
+        false
+    }
 }
 
 impl Setup<'_> {
-    /// Walks every constraint of `t` into `sink`.
-    fn constraints(&self, t: &Trajectory, sink: &mut impl Sink, distances: Distances) {
+    /// Walks every constraint of `t` into `sink`, until the sink is `finished`; returns the
+    /// states x₁.. whose constraints it walked (all K − 1 unless it stopped early).
+    fn constraints(&self, t: &Trajectory, sink: &mut impl Sink, distances: Distances) -> usize {
         let robot = self.robot;
         let Layout { nx, nu, steps, .. } = self.layout;
         let dt = robot.dt();
@@ -182,6 +204,9 @@ impl Setup<'_> {
         );
         let mut terms: Vec<(usize, f64)> = Vec::with_capacity(2 * MAX_NX + MAX_NU);
         for k in 0..steps {
+            if sink.finished() {
+                return 0;
+            }
             let (x, u) = (t.state(k), t.action(k));
             robot.velocity(x, u, &mut f[..nx]);
             if derivatives {
@@ -241,6 +266,10 @@ impl Setup<'_> {
                 sink.inequality(r, d - c.limit, &[(col(c.a), 1.0), (col(c.b), -1.0)]);
                 sink.inequality(r + 1, -d - c.limit, &[(col(c.a), -1.0), (col(c.b), 1.0)]);
             }
+            // Before the clearance queries, the walk's costly part.
+            if sink.finished() {
+                return k - 1;
+            }
             let parts = (k - 1) * MAX_PARTS..k * MAX_PARTS;
             let sds = match &mut distances {
                 Distances::Compute(store, m) => {
@@ -273,6 +302,7 @@ impl Setup<'_> {
                 sink.inequality(base + 2 * k + 1, lo - h, &[(col, -t.s)]);
             }
         }
+        steps - 1
     }
 
     fn inequality_rows(&self) -> usize {
@@ -289,13 +319,17 @@ impl Setup<'_> {
             + self.params.control_weight * t.u.iter().map(|v| v * v).sum::<f64>()
     }
 
-    /// The augmented Lagrangian at `t` and its largest violations.
+    /// The augmented Lagrangian at `t` and its largest violations, and the steps evaluated
+    /// (K, fewer when it stopped early: the evaluation's work). `cap` (with `m`'s `merit_floor`):
+    /// stop as soon as the merit is sure to exceed it, as the line search rejects such a
+    /// trial whatever its exact value; +∞ evaluates everything.
     fn evaluate(
         &self,
         t: &Trajectory,
         m: &Multipliers,
+        (cap, floor): (f64, f64),
         distances: &mut Vec<SignedDistance>,
-    ) -> Evaluation {
+    ) -> (Evaluation, usize) {
         struct Value<'m> {
             m: &'m Multipliers,
             /// 1 / (2μ).
@@ -303,6 +337,9 @@ impl Setup<'_> {
             merit: f64,
             dynamics: f64,
             inequality: f64,
+            /// The merit beyond which the walk may stop, less the floor of what is left
+            /// (with a margin for the sum's rounding).
+            stop_above: f64,
         }
         impl Sink for Value<'_> {
             fn dynamics(&mut self, row: usize, c: f64, _: &[(usize, f64)]) {
@@ -318,21 +355,31 @@ impl Setup<'_> {
             fn wants_derivatives(&self) -> bool {
                 false
             }
+            fn finished(&self) -> bool {
+                self.merit > self.stop_above
+            }
         }
+        let margin = 1e-9 * (cap.abs() + floor.abs());
         let mut value = Value {
             m,
             half_inverse_penalty: 0.5 / m.penalty,
             merit: self.objective(t),
             dynamics: 0.0,
             inequality: 0.0,
+            stop_above: cap - floor + margin,
         };
         distances.resize(self.layout.steps * MAX_PARTS, SignedDistance::NONE);
-        self.constraints(t, &mut value, Distances::Compute(distances, m));
-        Evaluation {
-            merit: value.merit,
+        let walked = self.constraints(t, &mut value, Distances::Compute(distances, m));
+        let evaluation = Evaluation {
+            merit: if value.finished() {
+                f64::INFINITY
+            } else {
+                value.merit
+            },
             dynamics: value.dynamics,
             inequality: value.inequality,
-        }
+        };
+        (evaluation, walked + 1)
     }
 
     /// Assembles the Gauss–Newton normal equations of the augmented Lagrangian at `t` into
@@ -462,8 +509,10 @@ pub(super) fn solve(phase: Phase, t: &mut Trajectory, stats: &mut QpStats) -> (u
     let mut gradient = Vec::with_capacity(layout.len());
     // The signed distances of `t`'s states (from its last evaluation) and of a candidate's.
     let (mut distances, mut candidate_distances) = (Vec::new(), Vec::new());
-    let mut current = setup.evaluate(t, &m, &mut distances);
-    stats.evaluated_steps += layout.steps;
+    let uncapped = (f64::INFINITY, 0.0);
+    let (mut current, walked) = setup.evaluate(t, &m, uncapped, &mut distances);
+    stats.evaluated_steps += walked;
+    let mut floor = m.merit_floor();
     let mut damping = 1e-6;
     let mut steps = 0;
     let violation = |e: &Evaluation| e.dynamics.max(e.inequality);
@@ -505,9 +554,11 @@ pub(super) fn solve(phase: Phase, t: &mut Trajectory, stats: &mut QpStats) -> (u
             let mut accepted = None;
             for _ in 0..10 {
                 let candidate = setup.moved(t, &system, alpha);
-                let e = setup.evaluate(&candidate, &m, &mut candidate_distances);
-                stats.evaluated_steps += layout.steps;
-                if e.merit <= current.merit + 1e-4 * alpha * slope {
+                let accept_below = current.merit + 1e-4 * alpha * slope;
+                let cap = (accept_below, floor);
+                let (e, walked) = setup.evaluate(&candidate, &m, cap, &mut candidate_distances);
+                stats.evaluated_steps += walked;
+                if e.merit <= accept_below {
                     accepted = Some((candidate, e));
                     break;
                 }
@@ -557,8 +608,10 @@ pub(super) fn solve(phase: Phase, t: &mut Trajectory, stats: &mut QpStats) -> (u
             m.penalty = (m.penalty * PENALTY_GROWTH).min(MAX_PENALTY);
         }
         last_violation = v;
-        current = setup.evaluate(t, &m, &mut distances);
-        stats.evaluated_steps += layout.steps;
+        let walked;
+        (current, walked) = setup.evaluate(t, &m, uncapped, &mut distances);
+        stats.evaluated_steps += walked;
+        floor = m.merit_floor();
     }
     (steps, violation(&current) <= tolerance)
 }
@@ -592,58 +645,107 @@ fn update_multipliers(
 mod tests {
     use super::*;
 
+    /// A robot's short trajectory past a box obstacle, some footprint parts inside the margin,
+    /// off the dynamics and with uneven time scalings: every kind of term is active.
+    fn near_an_obstacle(name: &str) -> (Problem, Trajectory) {
+        let robot = crate::robot::robot_by_name(name).unwrap();
+        let (nx, nu) = (robot.nx(), robot.nu());
+        let zeros = |n: usize| vec!["0"; n].join(", ");
+        let text = format!(
+            "environment:\n  min: [0, 0]\n  max: [6, 6]\n  obstacles:\n    - {{type: box, center: [2.0, 1.3], size: [0.6, 0.4]}}\nrobots:\n  - {{type: {name}, start: [1, 1, {}], goal: [3, 1, {}]}}\n",
+            zeros(nx - 2),
+            zeros(nx - 2)
+        );
+        let problem = Problem::from_yaml(&text, "gradient.yaml").unwrap();
+        let steps = 12;
+        let mut t = Trajectory {
+            nx,
+            nu,
+            x: Vec::new(),
+            u: Vec::new(),
+            s: 0.9,
+            scales: (0..steps).map(|k| 1.0 + 0.1 * (k as f64).cos()).collect(),
+        };
+        for k in 0..=steps {
+            let mut x = vec![0.0; nx];
+            x[0] = 1.0 + 0.17 * k as f64;
+            x[1] = 1.0 + 0.02 * (k as f64).sin();
+            for (i, v) in x.iter_mut().enumerate().skip(2) {
+                *v = 0.05 * ((k + i) as f64).cos();
+            }
+            t.x.extend(x);
+        }
+        for k in 0..steps {
+            t.u.extend((0..nu).map(|j| 0.3 * ((k * 3 + j) as f64).sin()));
+        }
+        (problem, t)
+    }
+
+    /// Nonzero multipliers on every row, some of them on inactive inequalities.
+    fn active_multipliers(setup: &Setup) -> Multipliers {
+        let rows = setup.inequality_rows();
+        Multipliers {
+            dynamics: (0..setup.layout.steps * setup.layout.nx)
+                .map(|i| (i as f64 * 0.7).sin())
+                .collect(),
+            inequalities: (0..rows).map(|i| 0.1 * (i % 3) as f64).collect(),
+            penalty: 10.0,
+        }
+    }
+
+    /// An evaluation capped at a value stops early only when the merit exceeds it, and otherwise
+    /// gives the full evaluation's merit to the last bit (so the line search decides as
+    /// without the cap); a cap far below stops it before the clearance queries of most states.
+    #[test]
+    fn a_capped_evaluation_stops_only_above_its_cap() {
+        for name in crate::robot::robot_names() {
+            let (problem, mut t) = near_an_obstacle(name);
+            let params = TrajoptParams::default();
+            let setup = Setup::new(&problem, &params, true, t.steps());
+            let m = active_multipliers(&setup);
+            let floor = m.merit_floor();
+            // A large step off the trajectory: its bounds' and dynamics' terms dominate.
+            t.u.iter_mut().for_each(|v| *v += 10.0);
+            let uncapped = (f64::INFINITY, 0.0);
+            let (full, all) = setup.evaluate(&t, &m, uncapped, &mut Vec::new());
+            assert_eq!(all, t.steps(), "{name}");
+            assert!(full.merit.is_finite() && floor < 0.0, "{name}");
+            for cap in [-1e9, 0.0, 0.5, 0.99, 1.0, 1.01, 2.0].map(|f| f * full.merit) {
+                let (capped, walked) = setup.evaluate(&t, &m, (cap, floor), &mut Vec::new());
+                if capped.merit.is_finite() {
+                    assert_eq!(capped.merit.to_bits(), full.merit.to_bits(), "{name} {cap}");
+                    assert_eq!(walked, all, "{name} {cap}");
+                } else {
+                    assert!(full.merit > cap, "{name}: stopped below its cap {cap}");
+                }
+            }
+            let (_, walked) = setup.evaluate(&t, &m, (-1e9, floor), &mut Vec::new());
+            assert!(walked < all / 2, "{name}: walked {walked} of {all} states");
+        }
+    }
+
     /// The normal equations' right-hand side is −∇ of the augmented Lagrangian: checked against
     /// central differences of the merit, per robot, near an obstacle, with active multipliers.
     #[test]
     fn the_assembled_gradient_matches_central_differences() {
         for name in crate::robot::robot_names() {
-            let robot = crate::robot::robot_by_name(name).unwrap();
-            let (nx, nu) = (robot.nx(), robot.nu());
-            let zeros = |n: usize| vec!["0"; n].join(", ");
-            let text = format!(
-                "environment:\n  min: [0, 0]\n  max: [6, 6]\n  obstacles:\n    - {{type: box, center: [2.0, 1.3], size: [0.6, 0.4]}}\nrobots:\n  - {{type: {name}, start: [1, 1, {}], goal: [3, 1, {}]}}\n",
-                zeros(nx - 2),
-                zeros(nx - 2)
-            );
-            let problem = Problem::from_yaml(&text, "gradient.yaml").unwrap();
-            let steps = 12;
-            let mut t = Trajectory {
-                nx,
-                nu,
-                x: Vec::new(),
-                u: Vec::new(),
-                s: 0.9,
-                scales: (0..steps).map(|k| 1.0 + 0.1 * (k as f64).cos()).collect(),
-            };
-            for k in 0..=steps {
-                let mut x = vec![0.0; nx];
-                x[0] = 1.0 + 0.17 * k as f64;
-                x[1] = 1.0 + 0.02 * (k as f64).sin();
-                for (i, v) in x.iter_mut().enumerate().skip(2) {
-                    *v = 0.05 * ((k + i) as f64).cos();
-                }
-                t.x.extend(x);
-            }
-            for k in 0..steps {
-                t.u.extend((0..nu).map(|j| 0.3 * ((k * 3 + j) as f64).sin()));
-            }
+            let (problem, t) = near_an_obstacle(name);
+            let (nx, nu, steps) = (t.nx, t.nu, t.steps());
             let params = TrajoptParams::default();
             let setup = Setup::new(&problem, &params, true, steps);
-            let rows = setup.inequality_rows();
-            let m = Multipliers {
-                dynamics: (0..steps * nx).map(|i| (i as f64 * 0.7).sin()).collect(),
-                inequalities: (0..rows).map(|i| 0.1 * (i % 3) as f64).collect(),
-                penalty: 10.0,
-            };
+            let m = active_multipliers(&setup);
             let mut system = Band::new(setup.layout.len(), setup.layout.bandwidth());
             let mut distances = Vec::new();
-            setup.evaluate(&t, &m, &mut distances);
+            setup.evaluate(&t, &m, (f64::INFINITY, 0.0), &mut distances);
             setup.assemble(&t, &m, &distances, &mut system);
             let inside = distances
                 .iter()
                 .filter(|d| d.distance < params.collision_margin);
             assert!(inside.count() > 0, "{name}: no clearance row is active");
-            let merit = |t: &Trajectory| setup.evaluate(t, &m, &mut Vec::new()).merit;
+            let merit = |t: &Trajectory| {
+                let uncapped = (f64::INFINITY, 0.0);
+                setup.evaluate(t, &m, uncapped, &mut Vec::new()).0.merit
+            };
             let h = 1e-6;
             let mut checked = 0;
             let mut check = |analytic: f64, plus: Trajectory, minus: Trajectory, what: String| {

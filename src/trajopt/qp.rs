@@ -30,7 +30,8 @@ pub struct QpStats {
     /// banded system), the optimizer's main cost; counted for the work-unit durations.
     pub factored_steps: usize,
     /// Trajectory steps evaluated: K per evaluation of the merit (dynamics residuals and the
-    /// clearance of every footprint part), the other main cost.
+    /// clearance of every footprint part), the other main cost; fewer for a line-search trial
+    /// of the augmented Lagrangian that stopped once its rejection was certain.
     pub evaluated_steps: usize,
     /// Total time of the optimization (s).
     pub total_s: f64,
