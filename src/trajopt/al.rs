@@ -27,6 +27,8 @@ const PENALTY_GROWTH: f64 = 10.0;
 const INNER_STEPS: usize = 15;
 /// A Gauss–Newton step that lowers the merit by less than this share has settled.
 const SETTLED: f64 = 1e-4;
+/// The `(cap, floor)` of an evaluation that walks every constraint (`Setup::evaluate`).
+const UNCAPPED: (f64, f64) = (f64::INFINITY, 0.0);
 /// Inequalities per state x₁..x_{K−1}: upper and lower bound per component, the articulation
 /// limit both ways, one clearance row per footprint part.
 const STATE_ROWS: usize = 2 * MAX_NX + 2 + MAX_PARTS;
@@ -509,8 +511,7 @@ pub(super) fn solve(phase: Phase, t: &mut Trajectory, stats: &mut QpStats) -> (u
     let mut gradient = Vec::with_capacity(layout.len());
     // The signed distances of `t`'s states (from its last evaluation) and of a candidate's.
     let (mut distances, mut candidate_distances) = (Vec::new(), Vec::new());
-    let uncapped = (f64::INFINITY, 0.0);
-    let (mut current, walked) = setup.evaluate(t, &m, uncapped, &mut distances);
+    let (mut current, walked) = setup.evaluate(t, &m, UNCAPPED, &mut distances);
     stats.evaluated_steps += walked;
     let mut floor = m.merit_floor();
     let mut damping = 1e-6;
@@ -609,7 +610,7 @@ pub(super) fn solve(phase: Phase, t: &mut Trajectory, stats: &mut QpStats) -> (u
         }
         last_violation = v;
         let walked;
-        (current, walked) = setup.evaluate(t, &m, uncapped, &mut distances);
+        (current, walked) = setup.evaluate(t, &m, UNCAPPED, &mut distances);
         stats.evaluated_steps += walked;
         floor = m.merit_floor();
     }
@@ -706,8 +707,7 @@ mod tests {
             let floor = m.merit_floor();
             // A large step off the trajectory: its bounds' and dynamics' terms dominate.
             t.u.iter_mut().for_each(|v| *v += 10.0);
-            let uncapped = (f64::INFINITY, 0.0);
-            let (full, all) = setup.evaluate(&t, &m, uncapped, &mut Vec::new());
+            let (full, all) = setup.evaluate(&t, &m, UNCAPPED, &mut Vec::new());
             assert_eq!(all, t.steps(), "{name}");
             assert!(full.merit.is_finite() && floor < 0.0, "{name}");
             for cap in [-1e9, 0.0, 0.5, 0.99, 1.0, 1.01, 2.0].map(|f| f * full.merit) {
@@ -736,16 +736,13 @@ mod tests {
             let m = active_multipliers(&setup);
             let mut system = Band::new(setup.layout.len(), setup.layout.bandwidth());
             let mut distances = Vec::new();
-            setup.evaluate(&t, &m, (f64::INFINITY, 0.0), &mut distances);
+            setup.evaluate(&t, &m, UNCAPPED, &mut distances);
             setup.assemble(&t, &m, &distances, &mut system);
             let inside = distances
                 .iter()
                 .filter(|d| d.distance < params.collision_margin);
             assert!(inside.count() > 0, "{name}: no clearance row is active");
-            let merit = |t: &Trajectory| {
-                let uncapped = (f64::INFINITY, 0.0);
-                setup.evaluate(t, &m, uncapped, &mut Vec::new()).0.merit
-            };
+            let merit = |t: &Trajectory| setup.evaluate(t, &m, UNCAPPED, &mut Vec::new()).0.merit;
             let h = 1e-6;
             let mut checked = 0;
             let mut check = |analytic: f64, plus: Trajectory, minus: Trajectory, what: String| {
