@@ -5,12 +5,13 @@
 //! and the jump costs `lower_bound_time`. Nodes within (1−α)·δ of an existing node are merged
 //! (re-parented when cheaper). The goal is reached within δ, at a node or inside a primitive.
 
+mod duplicates;
 mod heuristic;
 mod index;
 
+use duplicates::DuplicateGrid;
 use std::cmp::Ordering;
 use std::collections::BinaryHeap;
-use std::f64::consts::PI;
 use std::time::Instant;
 
 pub use heuristic::RoadmapHeuristic;
@@ -20,9 +21,8 @@ use rand::seq::SliceRandom;
 use serde::Serialize;
 
 use crate::primitive::PrimitiveLibrary;
-use crate::problem::grid::floor_cell;
-use crate::problem::{Environment, Problem};
-use crate::robot::{MAX_NX, MetricTerm, Robot, lower_bound_time, within_distance, wrap_angle};
+use crate::problem::Problem;
+use crate::robot::{MAX_NX, MetricTerm, Robot, lower_bound_time, within_distance};
 
 /// Parameters of one db-A* search.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -142,33 +142,6 @@ impl PartialOrd for Open {
     }
 }
 
-/// Nodes bucketed by position in square cells as wide as the largest position difference that
-/// can still be a duplicate, and by heading (the metric's first angle) in sectors as wide as the
-/// largest heading difference that can, so a duplicate query looks at 3×3×3 cells only: a car's
-/// nodes crowd the same positions at many headings, and a position-only grid made every query
-/// weigh hundreds of them. Dense over the map (a position outside it counts in the border cell,
-/// which keeps neighbours neighbours), each cell a list of entries in insertion order; an entry
-/// keeps a copy of its node's state (which a re-parented node keeps), so a query reads the grid
-/// alone. At most `MAX_DUPLICATE_CELLS` cells: larger maps get wider cells.
-struct DuplicateGrid {
-    cell: f64,
-    /// The cell coordinates of the map's min corner.
-    origin: [f64; 2],
-    /// Cells along x and y, and the heading's sectors over [−π, π) (1: not bucketed).
-    columns: usize,
-    rows: usize,
-    sectors: usize,
-    /// The heading's state component.
-    heading: usize,
-    /// Per cell, its first and last entry (index + 1; 0: empty).
-    first: Vec<u32>,
-    last: Vec<u32>,
-    entries: Vec<DuplicateEntry>,
-}
-
-/// Most cells of a `DuplicateGrid` (two u32 each).
-const MAX_DUPLICATE_CELLS: usize = 1 << 22;
-
 /// The weight of the position in `robot`'s distance (1 if it has no position term).
 fn position_weight(robot: &dyn Robot) -> f64 {
     robot
@@ -179,142 +152,6 @@ fn position_weight(robot: &dyn Robot) -> f64 {
             _ => None,
         })
         .unwrap_or(1.0)
-}
-
-/// A node in the duplicate grid: its id, whether it is a goal node, its state, and the next
-/// entry of its cell (index + 1; 0: none).
-struct DuplicateEntry {
-    id: u32,
-    goal: bool,
-    next: u32,
-    state: [f64; MAX_NX],
-}
-
-impl DuplicateGrid {
-    /// A grid over `env`'s map for duplicates within `radius` of `robot`'s distance.
-    fn new(robot: &dyn Robot, env: &Environment, radius: f64) -> Self {
-        let (heading, mut sectors) = robot
-            .metric()
-            .iter()
-            .find_map(|t| match *t {
-                MetricTerm::Angle { index, weight, .. } if weight > 0.0 => {
-                    // Sectors at least radius / weight wide; fewer than 3 would not be neighbours.
-                    let n = (2.0 * PI * weight / radius).floor();
-                    Some((index, if n >= 3.0 { n.min(64.0) as usize } else { 1 }))
-                }
-                _ => None,
-            })
-            .unwrap_or((0, 1));
-        let mut cell = (radius / position_weight(robot)).max(1e-3);
-        // Cells of the grid anchored at the world origin, where the position-only grid had them
-        // (so that a query answers with the same node): the map's from its min to its max.
-        let span = |cell: f64, i: usize| {
-            let cells = floor_cell(env.max[i], cell) - floor_cell(env.min[i], cell);
-            (cells.max(0.0) as usize).saturating_add(1)
-        };
-        while span(cell, 0)
-            .saturating_mul(span(cell, 1))
-            .saturating_mul(sectors)
-            > MAX_DUPLICATE_CELLS
-        {
-            if sectors > 1 {
-                sectors = 1;
-            } else {
-                cell *= 2.0;
-            }
-        }
-        let (columns, rows) = (span(cell, 0), span(cell, 1));
-        let cells = columns * rows * sectors;
-        DuplicateGrid {
-            cell,
-            origin: env.min.map(|m| floor_cell(m, cell)),
-            columns,
-            rows,
-            sectors,
-            heading,
-            first: vec![0; cells],
-            last: vec![0; cells],
-            entries: Vec::new(),
-        }
-    }
-
-    /// The cell coordinates of `s` (clamped to the map).
-    fn coordinates(&self, s: &[f64]) -> (usize, usize, usize) {
-        let along = |v: f64, o: f64, n: usize| {
-            ((floor_cell(v, self.cell) - o).max(0.0) as usize).min(n - 1)
-        };
-        let sector = if self.sectors == 1 {
-            0
-        } else {
-            let unit = (wrap_angle(s[self.heading]) + PI) / (2.0 * PI);
-            ((unit * self.sectors as f64).floor().max(0.0) as usize).min(self.sectors - 1)
-        };
-        (
-            along(s[0], self.origin[0], self.columns),
-            along(s[1], self.origin[1], self.rows),
-            sector,
-        )
-    }
-
-    fn index(&self, x: usize, y: usize, a: usize) -> usize {
-        (y * self.columns + x) * self.sectors + a
-    }
-
-    fn insert(&mut self, s: &[f64; MAX_NX], id: u32, goal: bool) {
-        let (x, y, a) = self.coordinates(s);
-        let c = self.index(x, y, a);
-        self.entries.push(DuplicateEntry {
-            id,
-            goal,
-            next: 0,
-            state: *s,
-        });
-        let e = self.entries.len() as u32;
-        match self.last[c] {
-            0 => self.first[c] = e,
-            tail => self.entries[tail as usize - 1].next = e,
-        }
-        self.last[c] = e;
-    }
-
-    /// The first node of the same kind (goal or not) near `s` for which `close` holds, in the
-    /// order of a position-only grid: position cells in turn, the oldest node first within
-    /// one (ids grow along each cell's list). A cheap position test comes first.
-    fn find(&self, s: &[f64], goal: bool, close: impl Fn(&[f64]) -> bool) -> Option<u32> {
-        let (x, y, a) = self.coordinates(s);
-        let n = self.sectors;
-        let around = [(a + n - 1) % n, a, (a + 1) % n];
-        let sectors = if n == 1 { &around[1..2] } else { &around[..] };
-        let reach2 = self.cell * self.cell;
-        let near = |c: usize, n: usize| c.saturating_sub(1)..=(c + 1).min(n - 1);
-        for cx in near(x, self.columns) {
-            for cy in near(y, self.rows) {
-                let mut first: Option<u32> = None;
-                for &ca in sectors {
-                    let mut e = self.first[self.index(cx, cy, ca)];
-                    while e != 0 {
-                        let o = &self.entries[e as usize - 1];
-                        if first.is_some_and(|f| o.id >= f) {
-                            break;
-                        }
-                        let (ex, ey) = (o.state[0] - s[0], o.state[1] - s[1]);
-                        if o.goal == goal
-                            && ex * ex + ey * ey <= reach2
-                            && close(&o.state[..s.len()])
-                        {
-                            first = Some(o.id);
-                            break;
-                        }
-                        e = o.next;
-                    }
-                }
-                if first.is_some() {
-                    return first;
-                }
-            }
-        }
-        None
-    }
 }
 
 /// Index over the primitives' canonical starts, built once per library.
@@ -455,7 +292,8 @@ pub fn search(
             }
             // Duplicate detection within (1−α)·δ, before paying for collision checks.
             stats.nn_queries += 1;
-            let duplicate = grid.find(&state[..nx], goal_inside, |o| {
+            let duplicate = grid.find(&state[..nx], goal_inside, |other| {
+                let o = &nodes[other as usize].state[..nx];
                 within_distance(metric, o, &state[..nx], merge_radius)
             });
             if let Some(other) = duplicate
@@ -557,66 +395,5 @@ fn extract(
         states,
         actions,
         cost: nodes[goal as usize].g,
-    }
-}
-
-#[cfg(test)]
-mod tests {
-    use rand::{RngExt, SeedableRng};
-
-    use super::*;
-    use crate::robot::robot_by_name;
-
-    /// A duplicate query finds a node exactly when a scan of all nodes finds one within the
-    /// radius (of the same kind), across the heading's seam at ±π and for positions off the
-    /// map (whose corner is off the origin), and the one it returns is within the radius.
-    #[test]
-    fn duplicate_queries_agree_with_a_scan_across_the_seam_and_off_the_map() {
-        for name in ["unicycle1_v0", "unicycle2_v0", "car1_v0"] {
-            let robot = robot_by_name(name).unwrap();
-            let nx = robot.nx();
-            let env = Environment {
-                min: [-1.3, 0.7],
-                max: [1.7, 2.7],
-                obstacles: Vec::new(),
-            };
-            let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(5);
-            let sample = |rng: &mut rand_chacha::ChaCha8Rng| {
-                let mut s = [0.0; MAX_NX];
-                s[0] = rng.random_range(-1.6..2.0);
-                s[1] = rng.random_range(0.4..3.0);
-                for v in &mut s[2..nx] {
-                    *v = rng.random_range(-PI..PI);
-                }
-                if rng.random_bool(0.3) {
-                    s[2] = if rng.random_bool(0.5) { 3.13 } else { -3.13 };
-                }
-                s
-            };
-            let radius = 0.3;
-            let mut grid = DuplicateGrid::new(robot.as_ref(), &env, radius);
-            assert!(grid.sectors >= 3, "{name}: the heading is bucketed");
-            let mut nodes: Vec<([f64; MAX_NX], bool)> = Vec::new();
-            for id in 0..3000 {
-                let s = sample(&mut rng);
-                let goal = rng.random_bool(0.1);
-                grid.insert(&s, id, goal);
-                nodes.push((s, goal));
-            }
-            let close = |a: &[f64], b: &[f64]| robot.distance(a, b) <= radius;
-            for _ in 0..500 {
-                let q = sample(&mut rng);
-                let goal = rng.random_bool(0.1);
-                let found = grid.find(&q[..nx], goal, |o| close(o, &q[..nx]));
-                let any = nodes
-                    .iter()
-                    .any(|(s, g)| *g == goal && close(&s[..nx], &q[..nx]));
-                assert_eq!(found.is_some(), any, "{name} q={q:?}");
-                if let Some(id) = found {
-                    let (s, g) = nodes[id as usize];
-                    assert!(g == goal && close(&s[..nx], &q[..nx]), "{name}");
-                }
-            }
-        }
     }
 }
