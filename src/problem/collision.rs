@@ -245,7 +245,9 @@ impl CollisionWorld {
         parts.iter().all(|part| {
             // Circles around and inside the box settle most pairs without the exact test.
             let [hx, hy] = part.half_extents;
-            let (outer, inner) = (hx.hypot(hy), hx.min(hy));
+            // Squared radii against squared gaps: no `hypot` (a slow libm call) per obstacle.
+            let (outer2, inner) = (hx * hx + hy * hy, hx.min(hy));
+            let outer = outer2.sqrt();
             let [cx, cy] = part.center;
             if self.clearance.lower_bound(part.center) > outer {
                 return true;
@@ -257,10 +259,10 @@ impl CollisionWorld {
                 let o = &self.obstacles[i];
                 let gap_x = (o.aabb[0] - cx).max(cx - o.aabb[2]).max(0.0);
                 let gap_y = (o.aabb[1] - cy).max(cy - o.aabb[3]).max(0.0);
-                let gap = gap_x.hypot(gap_y);
-                free = if gap > outer {
+                let gap2 = gap_x * gap_x + gap_y * gap_y;
+                free = if gap2 > outer2 {
                     true
-                } else if gap < inner {
+                } else if gap2 < inner * inner {
                     false
                 } else {
                     let (pose, cuboid) = *shape.get_or_insert_with(|| part_shape(part));
