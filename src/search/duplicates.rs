@@ -128,8 +128,10 @@ impl DuplicateGrid {
     }
 
     /// Adds node `id` (a goal node or not) at state `s`; ids must grow from one insert to the
-    /// next, as the search's node ids do.
+    /// next, as the search's node ids do, and stay below 2³¹ (the tag's low bit is the goal
+    /// flag; a search holds at most `max_expansions · max_new_nodes` nodes, 1.3·10⁸ by default).
     pub(super) fn insert(&mut self, s: &[f64; MAX_NX], id: u32, goal: bool) {
+        debug_assert!(id < 1 << 31, "node id {id} does not fit a tag");
         let (x, y, a) = self.coordinates(s);
         let c = self.index(x, y, a);
         let tail = self.last[c];
