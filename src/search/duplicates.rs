@@ -48,7 +48,7 @@ pub(super) struct DuplicateGrid {
     /// Cells along x and y, and the heading's sectors over [−π, π) (1: not bucketed).
     columns: usize,
     rows: usize,
-    pub(super) sectors: usize,
+    sectors: usize,
     /// The heading's state component.
     heading: usize,
     /// Per cell, its first and last chunk (index + 1; 0: empty).

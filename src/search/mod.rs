@@ -9,13 +9,14 @@ mod duplicates;
 mod heuristic;
 mod index;
 
-use duplicates::DuplicateGrid;
 use std::cmp::Ordering;
 use std::collections::BinaryHeap;
 use std::time::Instant;
 
 pub use heuristic::RoadmapHeuristic;
 pub use index::StateIndex;
+
+use duplicates::DuplicateGrid;
 
 use rand::seq::SliceRandom;
 use serde::Serialize;
