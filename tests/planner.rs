@@ -203,11 +203,14 @@ const RESTART_ITERATIONS: usize = 10;
 
 #[test]
 fn a_loop_that_stalls_once_its_primitives_stop_growing_starts_over() {
-    // Every iteration after the first of a cycle asks for more primitives than the library
-    // has; one of those that brings no improvement ends the cycle (restart_after = 1): the
-    // next searches n₀ primitives (none of the extracted pieces), at δ₀, every one of them
-    // tried. Without restarts the library never shrinks back to n₀ at δ₀.
+    // Every iteration after the first asks for more primitives than the library has; one of
+    // those that brings no improvement ends the cycle (restart_after = 1): the next searches
+    // the whole library without the extracted pieces, at δ₀ and the first search's width.
+    // Without restarts the extracted pieces stay and δ₀ does not come back.
     let problem = Problem::load(&problem_path("unicycle1_v0", "parallelpark_0")).unwrap();
+    let library_len = load_library(&library_path("unicycle1_v0"), problem.robot.as_ref())
+        .unwrap()
+        .len();
     let mut params = unshortened("unicycle1_v0", RESTART_ITERATIONS);
     (params.primitives, params.primitives_rate) = (100, 100.0);
     params.restart_after = 1;
@@ -215,25 +218,25 @@ fn a_loop_that_stalls_once_its_primitives_stop_growing_starts_over() {
     let its = &outcome.iterations;
     assert_eq!(its.len(), RESTART_ITERATIONS);
     let restarted = |it: &IterationReport| {
-        let fresh = it.primitives == params.primitives
+        let fresh = it.primitives == library_len
             && it.delta == params.delta
-            && it.candidates == params.primitives;
+            && it.candidates == params.max_candidates;
         assert_eq!(it.restarted, fresh, "iteration {}: {it:?}", it.iteration);
         fresh
     };
-    let (mut position, mut restarts) = (0, 0);
+    let mut restarts = 0;
     for pair in its.windows(2) {
-        if position >= 1 && pair[0].cost.is_none() {
+        // The first iteration's n₀ primitives are not yet the whole library.
+        if pair[0].iteration >= 1 && pair[0].cost.is_none() {
             assert!(
                 restarted(&pair[1]),
                 "iteration {}: {:?}",
                 pair[1].iteration,
                 pair[1]
             );
-            (position, restarts) = (0, restarts + 1);
+            restarts += 1;
         } else {
             assert!(!restarted(&pair[1]), "iteration {}", pair[1].iteration);
-            position += 1;
         }
     }
     assert!(restarts >= 2, "too few restarts to test: {its:?}");

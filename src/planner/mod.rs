@@ -183,17 +183,15 @@ pub fn plan_observed(
     let (mut delta, mut c_max) = (params.delta, f64::INFINITY);
     let mut candidates = params.max_candidates as f64;
     let mut iteration = 0;
-    // The iteration the current cycle started at, and the iterations in a row since the
-    // source stopped growing that brought no improvement (`PlannerParams::restart_after`).
-    let (mut cycle_start, mut stalled) = (0, 0);
+    // Whether this iteration starts over, and the iterations in a row since the source stopped
+    // growing that brought no improvement (`PlannerParams::restart_after`).
+    let (mut starting_over, mut stalled) = (false, 0);
     let time_left = || params.time_limit_s - clock.elapsed().as_secs_f64();
     loop {
         if time_left() <= 0.0 {
             break;
         }
-        let growth = params
-            .primitives_rate
-            .powi((iteration - cycle_start) as i32);
+        let growth = params.primitives_rate.powi(iteration as i32);
         let count = (params.primitives as f64 * growth).min(1e9) as usize;
         let mut primitives = source.primitives(iteration, count, time_left());
         let exhausted = primitives.len() < count;
@@ -209,7 +207,14 @@ pub fn plan_observed(
         let index = primitive_index(problem, &library);
         let search_params = SearchParams {
             delta,
-            c_max: c_max * (1.0 + params.c_max_slack),
+            // A search that starts over is not bounded, as the first one was not: its plain
+            // library finds paths that cost more than the best repair's bound (unicycle1_v0's
+            // bugtrap: 34–36 s against 21.6 · 1.5) and that the optimizer still shortens below it.
+            c_max: if starting_over {
+                f64::INFINITY
+            } else {
+                c_max * (1.0 + params.c_max_slack)
+            },
             time_limit_s: left,
             max_candidates: search_width(candidates, library.len()),
             heuristic_weight: params.heuristic_weight,
@@ -222,7 +227,7 @@ pub fn plan_observed(
         let found = search(problem, &library, &index, &search_params, &mut rng);
         let mut report = IterationReport {
             iteration,
-            restarted: iteration > 0 && iteration == cycle_start,
+            restarted: starting_over,
             primitives: library.len(),
             delta,
             candidates: search_params.max_candidates,
@@ -354,10 +359,11 @@ pub fn plan_observed(
         };
         outcome.iterations.push(report);
         iteration += 1;
-        if params.restart_after > 0 && stalled >= params.restart_after {
-            (cycle_start, stalled) = (iteration, 0);
+        starting_over = params.restart_after > 0 && stalled >= params.restart_after;
+        if starting_over {
+            stalled = 0;
             delta = params.delta;
-            candidates = f64::INFINITY;
+            candidates = params.max_candidates as f64;
             extracted.clear();
         }
         if params.stop_after_first && !outcome.solutions.is_empty()

@@ -50,11 +50,13 @@ pub struct PlannerParams {
     /// makes of them, so pruning at c_max itself would stop improvement after the first solution.
     pub c_max_slack: f64,
     /// Once the primitive source has no more to give, after this many iterations in a row
-    /// without an improvement the loop starts over from n₀ primitives and δ₀, without the
-    /// pieces it cut from its solutions and trying every applicable primitive, bounded by the
-    /// best cost so far (0: never). Left alone, the later searches follow the best solution's
-    /// pieces back into its neighbourhood: on unicycle1_v0's bugtrap, the same path with one
-    /// cusp too many, 0.7 s above the best known, for the last 7 of the 10 s.
+    /// without an improvement the loop starts over: one search of the whole library at δ₀ and
+    /// `max_candidates` wide, as the first was, without the pieces cut from the solutions and
+    /// without a cost bound (0: never). Left alone, the later searches follow the best
+    /// solution's pieces back into its neighbourhood: on unicycle1_v0's bugtrap, the same path
+    /// with one cusp too many, 1.2 s above the best known, for the last 7 of the 10 s. A narrow
+    /// search's random choice of primitives finds the other path about half the time, and one
+    /// restart costs about 0.3 s, so a run gets many tries.
     pub restart_after: usize,
     /// Most expansions of a search once there is a solution (None: no budget but the time
     /// limit). A search that must expand more than this to find a path under the best cost
@@ -246,8 +248,9 @@ pub struct PlannerOverrides {
     #[arg(long, value_name = "X")]
     pub c_max_slack: Option<f64>,
     /// Once the primitives have stopped growing, after this many iterations in a row without an
-    /// improvement the loop starts over (n₀, δ₀, no extracted pieces, every applicable
-    /// primitive tried), bounded by the best cost (0: never).
+    /// improvement the loop starts over: an unbounded search of the whole library at δ₀ and the
+    /// first search's width, without the extracted pieces; its repair must still beat the best
+    /// (0: never).
     #[arg(long, value_name = "N")]
     pub restart_after: Option<usize>,
     /// Most expansions of a search once there is a solution (none: no budget but the time
