@@ -240,6 +240,22 @@ fn a_loop_that_stalls_once_its_primitives_stop_growing_starts_over() {
         }
     }
     assert!(restarts >= 2, "too few restarts to test: {its:?}");
+    // Later searches are pruned at the best cost × (1 + slack); a restart's is not, and here
+    // one finds a path above that bound (the others stay within it).
+    let mut best = f64::INFINITY;
+    let mut above_bound = false;
+    for it in its {
+        let bound = best * (1.0 + params.c_max_slack);
+        if let Some(found) = it.search_cost {
+            assert!(it.restarted || found <= bound + 1e-9, "{it:?}");
+            above_bound |= found > bound;
+        }
+        best = it.cost.unwrap_or(best);
+    }
+    assert!(
+        above_bound,
+        "no restart's search went above the bound: {its:?}"
+    );
     let never = PlannerParams {
         restart_after: 0,
         ..params
