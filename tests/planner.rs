@@ -314,6 +314,35 @@ fn searches_after_the_first_solution_stop_at_their_expansion_budget() {
     assert_eq!(with.solutions[0].cost, without.solutions[0].cost);
 }
 
+#[test]
+fn searches_after_the_first_solution_are_weighted_by_the_improvement_weight() {
+    // The first search is A* either way, so the first solution and what the second search is
+    // given (library, δ, the pieces cut from the solution, the seeded draws) are the same; the
+    // weighted second search finds a path with fewer expansions.
+    let problem = Problem::load(&problem_path("unicycle1_v0", "bugtrap_0")).unwrap();
+    let plain = budgeted("unicycle1_v0", 2);
+    let weighted = PlannerParams {
+        improvement_weight: 3.0,
+        ..plain
+    };
+    let (a, b) = (
+        run(&problem, "unicycle1_v0", &plain, 0),
+        run(&problem, "unicycle1_v0", &weighted, 0),
+    );
+    assert!(a.iterations[0].cost.is_some(), "{:?}", a.iterations);
+    let (x, y) = (&a.iterations[0], &b.iterations[0]);
+    assert_eq!(
+        (x.search.expansions, x.search_cost, x.cost),
+        (y.search.expansions, y.search_cost, y.cost)
+    );
+    let (first, second) = (&a.iterations[1], &b.iterations[1]);
+    assert!(first.search_cost.is_some() && second.search_cost.is_some());
+    assert!(
+        second.search.expansions < first.search.expansions,
+        "weighted {second:?}, A* {first:?}"
+    );
+}
+
 /// Iterations of the test below: on car1_v0/parallelpark_0 (seed 0, searches pruned at the best
 /// cost itself) the searches after the first solution find no path now and then.
 const REDRAWN_DELTA_ITERATIONS: usize = 8;

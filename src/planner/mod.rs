@@ -217,7 +217,11 @@ pub fn plan_observed(
             },
             time_limit_s: left,
             max_candidates: search_width(candidates, library.len()),
-            heuristic_weight: params.heuristic_weight,
+            heuristic_weight: if c_max.is_finite() && !starting_over {
+                params.improvement_weight
+            } else {
+                params.heuristic_weight
+            },
             max_expansions: match params.improvement_expansions {
                 Some(budget) if c_max.is_finite() => budget,
                 _ => SearchParams::default().max_expansions,

@@ -12,6 +12,12 @@ use crate::files::read_text;
 use crate::search::SearchParams;
 use crate::trajopt::TrajoptMethod;
 
+/// Whether a heuristic weight is plain A*'s (left out of serialized parameters, so that a
+/// config written before the field existed keeps its digest).
+fn is_unweighted(weight: &f64) -> bool {
+    *weight == 1.0
+}
+
 /// Parameters of the loop; per-robot defaults live in `configs/planner/<robot>.toml`.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
@@ -66,6 +72,14 @@ pub struct PlannerParams {
     /// speed, as `max_iterations`.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub improvement_expansions: Option<usize>,
+    /// Weight w of the search heuristic once there is a solution (1 = A*; a restart keeps
+    /// `heuristic_weight`, as the first search). A* returns the cheapest δ-bounded path under
+    /// the bound, and after the first solution that is mostly one whose jumps make it look
+    /// cheaper than the optimizer can make it: on car1_v0's dataset runs 5 of 29 repairs of
+    /// paths below 0.9 × the best cost brought an improvement, 9 of 12 above 1.3 ×. A weighted
+    /// search finds a dearer path with fewer expansions (README, "Training datasets").
+    #[serde(skip_serializing_if = "is_unweighted")]
+    pub improvement_weight: f64,
     /// The trajectory optimizer (the `[trajopt]` table).
     pub trajopt: TrajoptSettings,
 }
@@ -114,6 +128,7 @@ impl Default for PlannerParams {
             c_max_slack: 0.5,
             restart_after: 0,
             improvement_expansions: None,
+            improvement_weight: 1.0,
             trajopt: TrajoptSettings::default(),
         }
     }
@@ -175,6 +190,9 @@ impl PlannerParams {
         }
         if !(self.heuristic_weight >= 1.0 && self.heuristic_weight.is_finite()) {
             return bad("heuristic_weight", "must be a number ≥ 1");
+        }
+        if !(self.improvement_weight >= 1.0 && self.improvement_weight.is_finite()) {
+            return bad("improvement_weight", "must be a number ≥ 1");
         }
         if !(self.c_max_slack >= 0.0 && self.c_max_slack.is_finite()) {
             return bad("c_max_slack", "must be a number ≥ 0");
@@ -257,6 +275,11 @@ pub struct PlannerOverrides {
     /// limit); the first solution's searches are never cut short.
     #[arg(long, value_name = "N")]
     pub improvement_expansions: Option<usize>,
+    /// Weight w of the search heuristic once there is a solution (1 = A*; restarts keep
+    /// --weight): a dearer path, found sooner, that the optimizer more often brings under the
+    /// best cost.
+    #[arg(long, value_name = "W")]
+    pub improvement_weight: Option<f64>,
     /// The trajectory optimizer's settings (the `[planner.trajopt]` table; configs only).
     #[arg(skip)]
     pub trajopt: TrajoptOverrides,
@@ -301,6 +324,7 @@ impl PlannerOverrides {
             self.improvement_expansions.map(Some),
             &mut p.improvement_expansions,
         );
+        set(self.improvement_weight, &mut p.improvement_weight);
         set(self.trajopt.method, &mut p.trajopt.method);
         set(self.trajopt.time_limit_s, &mut p.trajopt.time_limit_s);
         set(self.trajopt.shorten, &mut p.trajopt.shorten);
