@@ -275,9 +275,9 @@ pub struct PlannerOverrides {
     /// limit); the first solution's searches are never cut short.
     #[arg(long, value_name = "N")]
     pub improvement_expansions: Option<usize>,
-    /// Weight w of the search heuristic once there is a solution (1 = A*; restarts keep
-    /// --weight): a dearer path, found sooner, that the optimizer more often brings under the
-    /// best cost.
+    /// Weight w of the search heuristic once there is a solution (1, plain A*, unless a config
+    /// sets it; restarts keep --weight): a dearer path, found sooner, that the optimizer more
+    /// often brings under the best cost.
     #[arg(long, value_name = "W")]
     pub improvement_weight: Option<f64>,
     /// The trajectory optimizer's settings (the `[planner.trajopt]` table; configs only).
