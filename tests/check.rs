@@ -2,7 +2,7 @@
 
 mod common;
 
-use common::{CANONICAL, problem_path, solution_path};
+use common::{CANONICAL, problem_path, repo, solution_path};
 use dbtrain::check::{CheckOptions, CheckReport, Violation, check_trajectory};
 use dbtrain::problem::{Problem, Solution};
 
@@ -69,6 +69,24 @@ fn the_hitch_limit_is_enforced_within_its_tolerance() {
             .iter()
             .any(|v| matches!(v, Violation::StateBounds { step: 50, .. }))
     );
+}
+
+#[test]
+fn dynobench_s_own_parallel_parking_solution_breaks_the_hitch_limit() {
+    // dynobench's check leaves the hitch limit out: its iDb-A* solution of car1_v0/parallelpark_0
+    // (4.1 s, "feasible: 1" in the file) exceeds π/4 by 0.031 rad and passes everything else.
+    let problem = Problem::load(&problem_path("car1_v0", "parallelpark_0")).unwrap();
+    let path = repo("tests/fixtures/dynobench_car1_v0_parallelpark_0_idbastar.yaml");
+    let solution = Solution::load(&path, problem.robot.as_ref()).unwrap();
+    let report = check(
+        &problem,
+        &solution.states,
+        &solution.actions,
+        CheckOptions::default(),
+    );
+    assert_eq!(kinds(&report), ["state_bounds"], "{}", report.summary());
+    assert!((report.max_state_violation - 0.0306).abs() < 5e-4);
+    assert!((report.cost - 4.1).abs() < 1e-9);
 }
 
 fn kinds(report: &CheckReport) -> Vec<&'static str> {
