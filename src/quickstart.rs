@@ -152,7 +152,9 @@ pub fn summary(quickstart: &Quickstart, out: &Path) -> String {
         "\np: success (%); d: time to the first solution (s), the planning loop only (the paper's) \
          and with the models' sampling added (what you wait for); c_best: best cost (s); r: the \
          models' regret against the baseline's median on the same instance (%, negative is \
-         better). Cells: median [25 %, 75 %].\n\n",
+         better); r_c first floor: the r_c first of a first solution as cheap as the cheapest \
+         that any trial found on the instance (how low r_c first can go there). Cells: median \
+         [25 %, 75 %].\n\n",
     );
     let train = &quickstart.train;
     text.push_str(&match train.best {

@@ -58,6 +58,11 @@ pub struct Summary {
     pub best_cost: [Option<Spread>; 2],
     /// The model's regret (%) in duration, first cost, best cost, and duration with sampling.
     pub regret: [Option<Spread>; 4],
+    /// Per instance, the first-cost regret (%) that a model trial would have if its first
+    /// solution were the cheapest solution any trial of the row found there (either arm, at any
+    /// time): how low r_c first can go on these instances, as far as this bench can tell. Where
+    /// the baseline's first solution is already near the cheapest, no model can win much.
+    pub first_cost_floor: Option<Spread>,
     /// Inference time of the model arm (s).
     pub inference: Option<Spread>,
     /// Time to the first solution in work units (s, `planner::Work`) of the solved trials, per
@@ -115,6 +120,26 @@ fn instance_regrets<'a>(trials: &[&'a Trial], metric: Metric) -> Vec<(&'a str, f
         .collect()
 }
 
+/// `Summary::first_cost_floor` of `trials` (one group).
+fn first_cost_floor(trials: &[&Trial]) -> Option<Spread> {
+    let solved = || trials.iter().filter(|t| t.solved);
+    let baseline_first = medians_by_key(
+        solved()
+            .filter(|t| t.arm == Arm::Baseline)
+            .filter_map(|t| Some((t.instance.as_str(), t.first_cost?))),
+    );
+    let mut cheapest: BTreeMap<&str, f64> = BTreeMap::new();
+    for (instance, cost) in solved().filter_map(|t| Some((t.instance.as_str(), t.best_cost?))) {
+        let c = cheapest.entry(instance).or_insert(cost);
+        *c = c.min(cost);
+    }
+    let floors: Vec<f64> = baseline_first
+        .iter()
+        .filter_map(|(instance, m)| Some(100.0 * (cheapest.get(instance)? - m) / m.max(1e-12)))
+        .collect();
+    Spread::of(&floors)
+}
+
 /// Bootstrap resamples behind a regret interval, and their fixed seed (the same trials give the
 /// same report).
 const INTERVAL_RESAMPLES: usize = 2000;
@@ -157,6 +182,7 @@ fn summary(table: &str, label: &str, group: &[&Trial]) -> Summary {
         duration_with_sampling: per_arm(Trial::duration_with_sampling_s),
         best_cost: per_arm(|t| t.best_cost),
         regret: regret.map(|(s, _)| s),
+        first_cost_floor: first_cost_floor(group),
         inference: Spread::of(&arm(Arm::Model).map(|t| t.inference_s).collect::<Vec<_>>()),
         duration_work: per_arm(|t| t.duration_work_s),
         work_regret: work_regret.map(|(s, _)| s),
@@ -217,8 +243,9 @@ fn spread(s: &Option<Spread>, digits: usize) -> String {
 /// One column of a bench table: its header and a row's cell.
 type Column = (&'static str, fn(&Summary) -> String);
 
-/// The main table's columns: success, durations and best costs of both arms, the regrets.
-const MAIN_COLUMNS: [Column; 11] = [
+/// The main table's columns: success, durations and best costs of both arms, the regrets (and how
+/// low the first-cost regret could go).
+const MAIN_COLUMNS: [Column; 12] = [
     ("p_B (%)", |r| format!("{:.1}", r.success[0])),
     ("p_M (%)", |r| format!("{:.1}", r.success[1])),
     ("d_B (s)", |r| spread(&r.duration[0], 2)),
@@ -231,6 +258,7 @@ const MAIN_COLUMNS: [Column; 11] = [
     ("r_d (%)", |r| spread(&r.regret[0], 1)),
     ("r_d + sampling (%)", |r| spread(&r.regret[3], 1)),
     ("r_c first (%)", |r| spread(&r.regret[1], 1)),
+    ("r_c first floor (%)", |r| spread(&r.first_cost_floor, 1)),
     ("r_c best (%)", |r| spread(&r.regret[2], 1)),
 ];
 
@@ -625,6 +653,29 @@ mod tests {
     }
 
     #[test]
+    fn the_first_cost_floor_is_the_cheapest_solution_against_the_baselines_first() {
+        let found = |first: f64, later: f64| [(1.0, first), (2.0, later)];
+        let trials = [
+            // a: the baseline's first solutions 10 and 12 (median 11), the cheapest solution
+            // any trial found 8.8 (a baseline's later one): (8.8 − 11)/11 = −20 %.
+            super::super::test_trial("a", Arm::Baseline, &found(10.0, 8.8), 0.0),
+            super::super::test_trial("a", Arm::Baseline, &found(12.0, 11.0), 0.0),
+            super::super::test_trial("a", Arm::Model, &found(10.0, 9.0), 0.1),
+            // b: the model's later solution is the cheapest: (7 − 8)/8 = −12.5 %.
+            super::super::test_trial("b", Arm::Baseline, &found(8.0, 8.0), 0.0),
+            super::super::test_trial("b", Arm::Model, &found(9.0, 7.0), 0.1),
+            // c: never solved by the baseline, so no floor.
+            trial("c", Arm::Baseline, None, 0.0),
+            trial("c", Arm::Model, Some(1.0), 1.0),
+        ];
+        let group: Vec<&Trial> = trials.iter().collect();
+        let floor = first_cost_floor(&group).unwrap();
+        assert_eq!(floor.count, 2);
+        assert!((floor.min + 20.0).abs() < 1e-9 && (floor.max + 12.5).abs() < 1e-9);
+        assert!(table(&[&summarize(&trials)[0]], "setting").contains(" | -16.2 [-18.1, -14.4] | "));
+    }
+
+    #[test]
     fn work_unit_regrets_use_the_counted_work() {
         let mut trials = [
             trial("a", Arm::Baseline, Some(1.0), 10.0),
@@ -642,7 +693,7 @@ mod tests {
         assert_eq!(row.duration_work[0].map(|s| s.median), Some(2.0));
         let main = table(&[row], "setting");
         assert!(
-            main.starts_with("| setting | p_B (%) | p_M (%) | d_B (s) | d_M (s) | d_M + sampling (s) | c_best B (s) | c_best M (s) | r_d (%) | r_d + sampling (%) | r_c first (%) | r_c best (%) |\n|---|---|---|---|---|---|---|---|---|---|---|---|\n| default | 100.0 | 100.0 | 1.00 [1.00, 1.00] |"),
+            main.starts_with("| setting | p_B (%) | p_M (%) | d_B (s) | d_M (s) | d_M + sampling (s) | c_best B (s) | c_best M (s) | r_d (%) | r_d + sampling (%) | r_c first (%) | r_c first floor (%) | r_c best (%) |\n|---|---|---|---|---|---|---|---|---|---|---|---|---|\n| default | 100.0 | 100.0 | 1.00 [1.00, 1.00] |"),
             "{main}"
         );
         let text = work_table(&[row], "setting");
