@@ -6,8 +6,9 @@
 //! on the machine's load), and the median cost ratio against the first method on the entries
 //! both solved. Then what `shorten` (which the planner runs after
 //! every feasible repair) adds: how many solved entries it shortened, the median ratio of the
-//! cost after it to the repair's, and the time per call with it. A failed call counts as failed,
-//! never dropped.
+//! cost after it to the repair's, the median cost ratio after it against the first method's
+//! (each shortened as the planner does: what the planner's outputs cost), and the time per call
+//! with it. A failed call counts as failed, never dropped.
 //!
 //! Run with `cargo bench --bench trajopt [-- ROBOT... METHOD...]` (one thread, every method in
 //! the same run, so the ratios are side by side; names filter robots and methods).
@@ -54,10 +55,11 @@ fn main() {
         .filter(|m| method_filter.is_empty() || method_filter.iter().any(|f| f == m.name()))
         .collect();
     println!(
-        "| robot | method | entries | success | median time (s) | p90 time (s) | median iterations | solver share | steps evaluated per step factored | median cost ratio vs {} | shortened | median cost shortened / repaired | median time with shortening (s) | p90 |",
+        "| robot | method | entries | success | median time (s) | p90 time (s) | median iterations | solver share | steps evaluated per step factored | median cost ratio vs {} | shortened | median cost shortened / repaired | median cost ratio after shortening vs {} | median time with shortening (s) | p90 |",
+        methods[0].name(),
         methods[0].name()
     );
-    println!("|---|---|---|---|---|---|---|---|---|---|---|---|---|---|");
+    println!("|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|");
     for robot in dbtrain::robot::robot_names() {
         let path = common::repo(&format!("benches/corpus/{robot}.msgpack"));
         if !path.exists() || !(filter.is_empty() || filter.iter().any(|f| f == robot)) {
@@ -70,6 +72,7 @@ fn main() {
             .map(|e| Problem::from_yaml(&e.problem, &e.name).expect("a valid problem"))
             .collect();
         let mut first_costs: Vec<f64> = Vec::new();
+        let mut first_shortened_costs: Vec<f64> = Vec::new();
         for (m, method) in methods.iter().enumerate() {
             let params = TrajoptParams {
                 method: *method,
@@ -123,20 +126,15 @@ fn main() {
             let evaluated: usize = calls.iter().map(|c| c.evaluated_steps).sum();
             let factored: usize = calls.iter().map(|c| c.factored_steps).sum();
             let costs: Vec<f64> = calls.iter().map(|c| c.cost).collect();
-            let ratio = if m == 0 {
+            let shortened_costs: Vec<f64> = calls.iter().map(|c| c.shortened_cost).collect();
+            let (ratio, shortened_ratio) = if m == 0 {
                 first_costs = costs;
-                "1".to_string()
+                first_shortened_costs = shortened_costs;
+                ("1".to_string(), "1".to_string())
             } else {
-                let ratios: Vec<f64> = costs
-                    .iter()
-                    .zip(&first_costs)
-                    .filter(|(a, b)| a.is_finite() && b.is_finite())
-                    .map(|(a, b)| a / b)
-                    .collect();
-                format!(
-                    "{:.3} ({} both solved)",
-                    quantile(&ratios, 0.5),
-                    ratios.len()
+                (
+                    median_ratio(&costs, &first_costs),
+                    median_ratio(&shortened_costs, &first_shortened_costs),
                 )
             };
             let shortened: Vec<f64> = calls
@@ -147,7 +145,7 @@ fn main() {
             let with_shortening: Vec<f64> =
                 calls.iter().map(|c| c.time_s + c.shortening_s).collect();
             println!(
-                "| {robot} | {} | {} | {}/{} | {:.3} | {:.3} | {:.0} | {:.0} % | {:.2} | {ratio} | {}/{} | {:.3} | {:.3} | {:.3} |",
+                "| {robot} | {} | {} | {}/{} | {:.3} | {:.3} | {:.0} | {:.0} % | {:.2} | {ratio} | {}/{} | {:.3} | {shortened_ratio} | {:.3} | {:.3} |",
                 method.name(),
                 calls.len(),
                 calls.iter().filter(|c| c.solved).count(),
@@ -165,4 +163,19 @@ fn main() {
             );
         }
     }
+}
+
+/// The median of `costs[i] / first[i]` over the entries both solved, and how many there are.
+fn median_ratio(costs: &[f64], first: &[f64]) -> String {
+    let ratios: Vec<f64> = costs
+        .iter()
+        .zip(first)
+        .filter(|(a, b)| a.is_finite() && b.is_finite())
+        .map(|(a, b)| a / b)
+        .collect();
+    format!(
+        "{:.3} ({} both solved)",
+        quantile(&ratios, 0.5),
+        ratios.len()
+    )
 }
