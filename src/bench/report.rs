@@ -104,12 +104,7 @@ pub fn regrets(trials: &[&Trial], metric: Metric) -> Vec<f64> {
 
 /// `regrets`, each with its instance.
 fn instance_regrets<'a>(trials: &[&'a Trial], metric: Metric) -> Vec<(&'a str, f64)> {
-    let baseline = medians_by_key(
-        trials
-            .iter()
-            .filter(|b| b.arm == Arm::Baseline && b.solved)
-            .filter_map(|b| Some((b.instance.as_str(), metric(b)?))),
-    );
+    let baseline = baseline_medians(trials, metric);
     trials
         .iter()
         .filter(|t| t.arm == Arm::Model && t.solved)
@@ -120,16 +115,23 @@ fn instance_regrets<'a>(trials: &[&'a Trial], metric: Metric) -> Vec<(&'a str, f
         .collect()
 }
 
+/// The median of `metric` over the solved baseline trials, per instance: what regrets are
+/// taken against.
+fn baseline_medians<'a>(trials: &[&'a Trial], metric: Metric) -> BTreeMap<&'a str, f64> {
+    medians_by_key(
+        trials
+            .iter()
+            .filter(|b| b.arm == Arm::Baseline && b.solved)
+            .filter_map(|b| Some((b.instance.as_str(), metric(b)?))),
+    )
+}
+
 /// `Summary::first_cost_floor` of `trials` (one group).
 fn first_cost_floor(trials: &[&Trial]) -> Option<Spread> {
-    let solved = || trials.iter().filter(|t| t.solved);
-    let baseline_first = medians_by_key(
-        solved()
-            .filter(|t| t.arm == Arm::Baseline)
-            .filter_map(|t| Some((t.instance.as_str(), t.first_cost?))),
-    );
+    let baseline_first = baseline_medians(trials, |t| t.first_cost);
     let mut cheapest: BTreeMap<&str, f64> = BTreeMap::new();
-    for (instance, cost) in solved().filter_map(|t| Some((t.instance.as_str(), t.best_cost?))) {
+    let solved = trials.iter().filter(|t| t.solved);
+    for (instance, cost) in solved.filter_map(|t| Some((t.instance.as_str(), t.best_cost?))) {
         let c = cheapest.entry(instance).or_insert(cost);
         *c = c.min(cost);
     }
