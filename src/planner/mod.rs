@@ -205,19 +205,21 @@ pub fn plan_observed(
             primitives,
         };
         let index = primitive_index(problem, &library);
+        // A search that improves on a solution is bounded by it and weighted by
+        // `improvement_weight`. One that starts over is searched as the first one was: its plain
+        // library finds paths that cost more than the best repair's bound (unicycle1_v0's
+        // bugtrap: 34–36 s against 21.6 · 1.5) and that the optimizer still shortens below it.
+        let improving = c_max.is_finite() && !starting_over;
         let search_params = SearchParams {
             delta,
-            // A search that starts over is not bounded, as the first one was not: its plain
-            // library finds paths that cost more than the best repair's bound (unicycle1_v0's
-            // bugtrap: 34–36 s against 21.6 · 1.5) and that the optimizer still shortens below it.
-            c_max: if starting_over {
-                f64::INFINITY
-            } else {
+            c_max: if improving {
                 c_max * (1.0 + params.c_max_slack)
+            } else {
+                f64::INFINITY
             },
             time_limit_s: left,
             max_candidates: search_width(candidates, library.len()),
-            heuristic_weight: if c_max.is_finite() && !starting_over {
+            heuristic_weight: if improving {
                 params.improvement_weight
             } else {
                 params.heuristic_weight
