@@ -1,5 +1,6 @@
 //! Micro-benchmarks of the hot primitives of search and optimization: one Euler `step`, one
-//! boolean collision check, one signed distance, per robot on its bugtrap instance.
+//! boolean collision check, one signed distance, per robot on its bugtrap instance; and the
+//! search's roadmap heuristic, which a plan builds once before its first search.
 //!
 //! Run with `cargo bench --bench micro`. States are those of the reference solution (realistic
 //! positions near walls) cycled; each figure is the median of 15 batches.
@@ -10,6 +11,7 @@ use std::time::Instant;
 
 use dbtrain::problem::{Problem, Solution};
 use dbtrain::robot::MAX_NX;
+use dbtrain::search::RoadmapHeuristic;
 
 /// Median nanoseconds per call of `f` over 15 batches of `calls` calls.
 fn ns_per_call(calls: usize, mut f: impl FnMut(usize)) -> f64 {
@@ -28,8 +30,10 @@ fn ns_per_call(calls: usize, mut f: impl FnMut(usize)) -> f64 {
 
 fn main() {
     let root = Path::new(env!("CARGO_MANIFEST_DIR"));
-    println!("| robot | instance | step (ns) | is_free (ns) | signed_distance (ns) |");
-    println!("|---|---|---|---|---|");
+    println!(
+        "| robot | instance | step (ns) | is_free (ns) | signed_distance (ns) | roadmap heuristic (µs) |"
+    );
+    println!("|---|---|---|---|---|---|");
     for robot in ["unicycle1_v0", "unicycle2_v0", "car1_v0"] {
         let instance = "bugtrap_0";
         let problem = Problem::load(&root.join(format!("instances/{robot}/{instance}.yaml")))
@@ -59,6 +63,9 @@ fn main() {
         let sd = ns_per_call(50_000, |i| {
             black_box(world.signed_distance(model, black_box(&states[i % states.len()])));
         });
-        println!("| {robot} | {instance} | {step:.1} | {free:.1} | {sd:.1} |");
+        let roadmap = ns_per_call(20, |_| {
+            black_box(RoadmapHeuristic::for_problem(black_box(&problem)));
+        }) / 1e3;
+        println!("| {robot} | {instance} | {step:.1} | {free:.1} | {sd:.1} | {roadmap:.0} |");
     }
 }

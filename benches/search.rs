@@ -11,8 +11,9 @@
 
 use dbtrain::primitive::{RolloutConfig, rollout_library};
 use dbtrain::problem::Problem;
-use dbtrain::search::{SearchParams, primitive_index, search};
+use dbtrain::search::{RoadmapHeuristic, SearchParams, primitive_index, search};
 use dbtrain::seed::rng_for;
+use std::time::Instant;
 
 #[path = "../tests/common/mod.rs"]
 mod common;
@@ -52,12 +53,23 @@ fn main() {
             let (mut times, mut rates, mut costs, mut solved) =
                 (Vec::new(), Vec::new(), Vec::new(), 0);
             for seed in 0..seeds {
-                let outcome = search(&problem, &library, &index, &params, &mut rng_for(seed, 0));
+                // Timed with the heuristic's grid, which the planner builds before its searches.
+                let clock = Instant::now();
+                let roadmap = RoadmapHeuristic::for_problem(&problem);
+                let outcome = search(
+                    &problem,
+                    &library,
+                    &index,
+                    &roadmap,
+                    &params,
+                    &mut rng_for(seed, 0),
+                );
+                let time_s = clock.elapsed().as_secs_f64();
                 rates.push(outcome.stats.expansions_per_s());
                 match outcome.solution {
                     Some(s) => {
                         solved += 1;
-                        times.push(outcome.stats.time_s);
+                        times.push(time_s);
                         costs.push(s.actions.len() as f64 * problem.robot.dt());
                     }
                     None => times.push(limit),

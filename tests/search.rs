@@ -10,7 +10,7 @@ use dbtrain::primitive::{
 };
 use dbtrain::problem::Problem;
 use dbtrain::robot::{MAX_NX, robot_by_name, robot_names, so2_distance};
-use dbtrain::search::{SearchParams, StateIndex, primitive_index, search};
+use dbtrain::search::{RoadmapHeuristic, SearchParams, StateIndex, primitive_index, search};
 use dbtrain::seed::rng_for;
 use rand::RngExt;
 
@@ -189,7 +189,14 @@ fn search_solves_every_canonical_problem_within_delta() {
             time_limit_s: common::SAFETY_NET_S,
             ..Default::default()
         };
-        let outcome = search(&problem, &library, &index, &params, &mut rng_for(0, 0));
+        let outcome = search(
+            &problem,
+            &library,
+            &index,
+            &RoadmapHeuristic::for_problem(&problem),
+            &params,
+            &mut rng_for(0, 0),
+        );
         let solution = outcome
             .solution
             .unwrap_or_else(|| panic!("{robot}/{instance}: no solution ({:?})", outcome.stats));
@@ -225,7 +232,14 @@ fn an_enclosed_goal_returns_no_solution_within_the_limits() {
             ..Default::default()
         },
     ] {
-        let outcome = search(&problem, &library, &index, &params, &mut rng_for(0, 0));
+        let outcome = search(
+            &problem,
+            &library,
+            &index,
+            &RoadmapHeuristic::for_problem(&problem),
+            &params,
+            &mut rng_for(0, 0),
+        );
         assert!(outcome.solution.is_none());
     }
     // With no limit hit, the reachable space is exhausted and the search ends by itself.
@@ -237,7 +251,14 @@ fn an_enclosed_goal_returns_no_solution_within_the_limits() {
         max_expansions: usize::MAX,
         ..Default::default()
     };
-    let outcome = search(&problem, &small, &index, &params, &mut rng_for(0, 0));
+    let outcome = search(
+        &problem,
+        &small,
+        &index,
+        &RoadmapHeuristic::for_problem(&problem),
+        &params,
+        &mut rng_for(0, 0),
+    );
     assert!(outcome.solution.is_none() && outcome.stats.expansions > 10);
 }
 
@@ -353,7 +374,6 @@ fn primitives_command_writes_a_library() {
 #[test]
 fn roadmap_heuristic_never_exceeds_the_time_left_along_reference_solutions() {
     use dbtrain::problem::Solution;
-    use dbtrain::search::RoadmapHeuristic;
     for (robot, instance) in CANONICAL {
         let problem = Problem::load(&problem_path(robot, instance)).unwrap();
         let solution = Solution::load(
@@ -361,8 +381,7 @@ fn roadmap_heuristic_never_exceeds_the_time_left_along_reference_solutions() {
             problem.robot.as_ref(),
         )
         .unwrap();
-        let env = &problem.environment();
-        let heuristic = RoadmapHeuristic::new(&problem, (env.max[0] - env.min[0]) / 200.0);
+        let heuristic = RoadmapHeuristic::for_problem(&problem);
         let dt = problem.robot.dt();
         let k_last = solution.states.len() - 1;
         // The reference ends within 0.03 of the goal: at most 0.03 / 0.5 s short of it.
@@ -399,7 +418,14 @@ fn a_weighted_heuristic_finds_a_solution_with_fewer_expansions() {
             time_limit_s: common::SAFETY_NET_S,
             ..Default::default()
         };
-        search(&problem, &library, &index, &params, &mut rng_for(0, 0))
+        search(
+            &problem,
+            &library,
+            &index,
+            &RoadmapHeuristic::for_problem(&problem),
+            &params,
+            &mut rng_for(0, 0),
+        )
     };
     let (exact, weighted) = (run(1.0), run(2.0));
     let (a, b) = (exact.solution.unwrap(), weighted.solution.unwrap());

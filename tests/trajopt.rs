@@ -9,7 +9,7 @@ use dbtrain::check::{CheckOptions, check_trajectory};
 use dbtrain::corpus::{Corpus, CorpusEntry};
 use dbtrain::primitive::load_library;
 use dbtrain::problem::{Problem, Solution};
-use dbtrain::search::{SearchParams, primitive_index, search};
+use dbtrain::search::{RoadmapHeuristic, SearchParams, primitive_index, search};
 use dbtrain::seed::rng_for;
 use dbtrain::trajopt::{TrajoptMethod, TrajoptParams, optimize, shorten};
 
@@ -136,9 +136,16 @@ fn search_results_on_canonical_problems_are_repaired() {
             delta: 0.5,
             ..Default::default()
         };
-        let found = search(&problem, &library, &index, &params, &mut rng_for(0, 0))
-            .solution
-            .unwrap();
+        let found = search(
+            &problem,
+            &library,
+            &index,
+            &RoadmapHeuristic::for_problem(&problem),
+            &params,
+            &mut rng_for(0, 0),
+        )
+        .solution
+        .unwrap();
         for method in TrajoptMethod::ALL {
             let result = optimize(
                 &problem,

@@ -216,7 +216,18 @@ fn search_only(
         ..Default::default()
     };
     let mut rng = crate::seed::rng_for(args.seed, 0);
-    let outcome = crate::search::search(problem, &library, &index, &search_params, &mut rng);
+    // Timed with the heuristic's grid, which a search of the planner also waits for.
+    let clock = std::time::Instant::now();
+    let roadmap = crate::search::RoadmapHeuristic::for_problem(problem);
+    let outcome = crate::search::search(
+        problem,
+        &library,
+        &index,
+        &roadmap,
+        &search_params,
+        &mut rng,
+    );
+    let time_s = clock.elapsed().as_secs_f64();
     let s = &outcome.stats;
     eprintln!(
         "{} primitives, delta {}: {} expansions ({:.0}/s), {} nodes, {} collision checks, {} NN queries, {:.3} s",
@@ -227,7 +238,7 @@ fn search_only(
         s.nodes,
         s.collision_checks,
         s.nn_queries,
-        s.time_s
+        time_s
     );
     let Some(found) = outcome.solution else {
         eprintln!("no solution within the limits");
@@ -239,7 +250,7 @@ fn search_only(
         states: found.states,
         actions: found.actions,
         delta: Some(params.delta),
-        time_s: Some(s.time_s),
+        time_s: Some(time_s),
         solutions: Vec::new(),
     };
     solution.save(&args.out)?;

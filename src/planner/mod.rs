@@ -12,7 +12,7 @@ use serde::Serialize;
 
 use crate::primitive::{Primitive, PrimitiveLibrary, cut_into_pieces};
 use crate::problem::{AnytimeSolution, Problem};
-use crate::search::{SearchParams, SearchStats, primitive_index, search};
+use crate::search::{RoadmapHeuristic, SearchParams, SearchStats, primitive_index, search};
 
 mod params;
 mod work;
@@ -179,6 +179,7 @@ pub fn plan_observed(
         hit_time_limit: false,
     };
     let mut extracted: Vec<Primitive> = Vec::new();
+    let roadmap = RoadmapHeuristic::for_problem(problem);
     let mut rng = rng_for(seed, 0);
     let (mut delta, mut c_max) = (params.delta, f64::INFINITY);
     let mut candidates = params.max_candidates as f64;
@@ -230,7 +231,14 @@ pub fn plan_observed(
             },
             ..Default::default()
         };
-        let found = search(problem, &library, &index, &search_params, &mut rng);
+        let found = search(
+            problem,
+            &library,
+            &index,
+            &roadmap,
+            &search_params,
+            &mut rng,
+        );
         let mut report = IterationReport {
             iteration,
             restarted: starting_over,

@@ -168,12 +168,13 @@ pub fn primitive_index(problem: &Problem, library: &PrimitiveLibrary) -> StateIn
     )
 }
 
-/// Runs db-A* on `problem` with `library` (indexed by `index`), shuffling applicable primitives
-/// with `rng`.
+/// Runs db-A* on `problem` with `library` (indexed by `index`) and `problem`'s `roadmap`
+/// heuristic, shuffling applicable primitives with `rng`.
 pub fn search(
     problem: &Problem,
     library: &PrimitiveLibrary,
     index: &StateIndex,
+    roadmap: &RoadmapHeuristic,
     params: &SearchParams,
     rng: &mut impl rand::Rng,
 ) -> SearchOutcome {
@@ -187,11 +188,6 @@ pub fn search(
     let position_weight = position_weight(robot);
     let metric = robot.metric();
     let mut grid = DuplicateGrid::new(robot, problem.environment(), merge_radius);
-    let env = &problem.environment();
-    let roadmap = RoadmapHeuristic::new(
-        problem,
-        (env.max[0] - env.min[0]).max(env.max[1] - env.min[1]) / 200.0,
-    );
     let heuristic =
         |s: &[f64]| lower_bound_time(metric, s, &problem.goal).max(roadmap.time_to_goal(s));
 
