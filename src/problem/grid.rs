@@ -17,18 +17,8 @@ pub fn floor_cell(offset: f64, cell: f64) -> f64 {
     (offset / cell).floor()
 }
 
-/// Steps to the 8 neighbours of a cell: the 4 edge neighbours first (−x, +x, −y, +y), then the
-/// diagonals.
-const NEIGHBOUR_STEPS: [[isize; 2]; 8] = [
-    [-1, 0],
-    [1, 0],
-    [0, -1],
-    [0, 1],
-    [-1, -1],
-    [-1, 1],
-    [1, -1],
-    [1, 1],
-];
+/// Steps to the 4 edge neighbours of a cell: −x, +x, −y, +y.
+const EDGE_STEPS: [[isize; 2]; 4] = [[-1, 0], [1, 0], [0, -1], [0, 1]];
 
 /// A dense grid of `dims` square cells of side `cell` (m) whose lowest corner is `origin`.
 #[derive(Debug, Clone, Copy)]
@@ -160,28 +150,11 @@ impl MapGrid {
     /// The row-major indices of the up to 4 edge neighbours of the cell at `index` (−x, +x, −y,
     /// +y), within the grid.
     pub fn neighbours4(&self, index: usize) -> impl Iterator<Item = usize> + '_ {
-        self.neighbours(index, &NEIGHBOUR_STEPS[..4])
-            .map(|(neighbour, _)| neighbour)
-    }
-
-    /// The row-major indices of the up to 8 neighbours of the cell at `index`, within the grid,
-    /// each with whether it is a diagonal one: the edge neighbours as in `neighbours4`, then
-    /// (−1, −1), (−1, +1), (+1, −1), (+1, +1).
-    pub fn neighbours8(&self, index: usize) -> impl Iterator<Item = (usize, bool)> + '_ {
-        self.neighbours(index, &NEIGHBOUR_STEPS)
-    }
-
-    /// The neighbours of the cell at `index` reached by `steps`, in their order, within the grid.
-    fn neighbours(
-        &self,
-        index: usize,
-        steps: &'static [[isize; 2]],
-    ) -> impl Iterator<Item = (usize, bool)> + '_ {
         let [cx, cy] = self.cell_of_index(index);
-        steps.iter().filter_map(move |&[dx, dy]| {
+        EDGE_STEPS.iter().filter_map(move |&[dx, dy]| {
             let x = cx.checked_add_signed(dx).filter(|&x| x < self.dims[0])?;
             let y = cy.checked_add_signed(dy).filter(|&y| y < self.dims[1])?;
-            Some((self.index([x, y]), dx != 0 && dy != 0))
+            Some(self.index([x, y]))
         })
     }
 }
@@ -282,25 +255,9 @@ mod tests {
         let g = grid();
         let centre = g.index([1, 1]);
         assert_eq!(g.neighbours4(centre).collect::<Vec<_>>(), [4, 6, 1, 9]);
-        assert_eq!(
-            g.neighbours8(centre).collect::<Vec<_>>(),
-            [
-                (4, false),
-                (6, false),
-                (1, false),
-                (9, false),
-                (0, true),
-                (8, true),
-                (2, true),
-                (10, true)
-            ]
-        );
         assert_eq!(g.neighbours4(0).collect::<Vec<_>>(), [1, 4]);
-        assert_eq!(
-            g.neighbours8(11).collect::<Vec<_>>(),
-            [(10, false), (7, false), (6, true)]
-        );
+        assert_eq!(g.neighbours4(11).collect::<Vec<_>>(), [10, 7]);
         let single = MapGrid::covering([0.0; 2], [1.0; 2], 1.0);
-        assert_eq!(single.neighbours8(0).count(), 0);
+        assert_eq!(single.neighbours4(0).count(), 0);
     }
 }

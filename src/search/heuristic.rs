@@ -9,9 +9,6 @@
 //! maps it adds nothing to `lower_bound_time`; around walls (bugtrap) it guides the search out of
 //! the trap instead of into it.
 
-use std::cmp::Ordering;
-use std::collections::BinaryHeap;
-
 use crate::problem::Problem;
 use crate::problem::grid::MapGrid;
 use crate::robot::MetricTerm;
@@ -29,18 +26,74 @@ pub struct RoadmapHeuristic {
     max_speed: f64,
 }
 
-#[derive(PartialEq)]
-struct Entry(f64, usize);
-impl Eq for Entry {}
-impl Ord for Entry {
-    fn cmp(&self, other: &Self) -> Ordering {
-        other.0.total_cmp(&self.0)
+/// Shortest distances from cell `goal` over the free cells of `grid` (8-connected, diagonal
+/// steps √2 cells long): each cell's distance (m), ∞ where unreachable or blocked.
+///
+/// Dijkstra with a bucket queue in place of a heap (Dial's algorithm): bucket k holds the cells
+/// at distances in [k, k + 1) cells, and since no step is shorter than a cell, a bucket's cells
+/// are final when it is reached, in any order; a step is shorter than two cells, so four buckets
+/// used in turn hold everything queued. A cell that rounding brings back into the bucket being
+/// worked is worked again, so the result is the one fixpoint of "each cell's distance is the
+/// least over its neighbours of their distance plus the step", to the bit what a heap's Dijkstra
+/// gives. It runs on a copy of the grid with a blocked border one cell wide, so that a neighbour
+/// is an index offset with no bounds test.
+fn grid_distances(grid: &MapGrid, blocked: &[bool], goal: usize) -> Vec<f64> {
+    const BUCKETS: usize = 4;
+    let [width, height] = grid.dims;
+    let row = width + 2;
+    // The padded cells of grid row cy.
+    let padded_row = |cy: usize| (cy + 1) * row + 1..(cy + 1) * row + 1 + width;
+    let mut free = vec![false; row * (height + 2)];
+    for (cy, cells) in blocked.chunks(width).enumerate() {
+        for (f, &b) in free[padded_row(cy)].iter_mut().zip(cells) {
+            *f = !b;
+        }
     }
-}
-impl PartialOrd for Entry {
-    fn partial_cmp(&self, other: &Self) -> Option<Ordering> {
-        Some(self.cmp(other))
+    let (straight, diagonal) = (grid.cell, grid.cell * std::f64::consts::SQRT_2);
+    let row = row as isize;
+    let steps = [
+        (-1, straight),
+        (1, straight),
+        (-row, straight),
+        (row, straight),
+        (-row - 1, diagonal),
+        (-row + 1, diagonal),
+        (row - 1, diagonal),
+        (row + 1, diagonal),
+    ];
+    let mut distance = vec![f64::INFINITY; free.len()];
+    // Whether a cell's neighbours were relaxed from its current distance.
+    let mut settled = vec![false; free.len()];
+    let mut buckets: [Vec<usize>; BUCKETS] = Default::default();
+    let [gx, gy] = grid.cell_of_index(goal);
+    let goal = padded_row(gy).start + gx;
+    distance[goal] = 0.0;
+    buckets[0].push(goal);
+    let (mut current, mut queued) = (0, 1);
+    while queued > 0 {
+        while let Some(i) = buckets[current % BUCKETS].pop() {
+            queued -= 1;
+            if settled[i] {
+                continue;
+            }
+            settled[i] = true;
+            let d = distance[i];
+            for &(offset, step) in &steps {
+                let j = i.wrapping_add_signed(offset);
+                if free[j] && d + step < distance[j] {
+                    distance[j] = d + step;
+                    settled[j] = false;
+                    let bucket = ((d + step) / straight) as usize;
+                    buckets[bucket.clamp(current, current + BUCKETS - 1) % BUCKETS].push(j);
+                    queued += 1;
+                }
+            }
+        }
+        current += 1;
     }
+    (0..height)
+        .flat_map(|cy| distance[padded_row(cy)].iter().copied())
+        .collect()
 }
 
 /// Cells along the map's longer side in the search's heuristic grid.
@@ -81,32 +134,11 @@ impl RoadmapHeuristic {
                 _ => None,
             })
             .unwrap_or(f64::INFINITY);
-        let mut heuristic = RoadmapHeuristic {
+        RoadmapHeuristic {
             grid,
-            distance: vec![f64::INFINITY; grid.cell_count()],
+            distance: grid_distances(&grid, &blocked, grid.clamped_cell_index(&problem.goal)),
             max_speed,
-        };
-        let goal = grid.clamped_cell_index(&problem.goal);
-        let mut open = BinaryHeap::new();
-        heuristic.distance[goal] = 0.0;
-        open.push(Entry(0.0, goal));
-        let diagonal = cell * std::f64::consts::SQRT_2;
-        while let Some(Entry(d, i)) = open.pop() {
-            if d > heuristic.distance[i] {
-                continue;
-            }
-            for (j, is_diagonal) in grid.neighbours8(i) {
-                if blocked[j] {
-                    continue;
-                }
-                let step = if is_diagonal { diagonal } else { cell };
-                if d + step < heuristic.distance[j] {
-                    heuristic.distance[j] = d + step;
-                    open.push(Entry(d + step, j));
-                }
-            }
         }
-        heuristic
     }
 
     /// A lower bound (s) on the time for the position at `x` to reach the goal's position.
@@ -114,5 +146,76 @@ impl RoadmapHeuristic {
         let d = self.distance[self.grid.clamped_cell_index(x)];
         let slack = 2.0 * self.grid.cell * std::f64::consts::SQRT_2;
         ((d / OCTILE_EXCESS - slack).max(0.0)) / self.max_speed
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use rand::RngExt;
+
+    use super::*;
+    use crate::seed::rng_for;
+
+    /// The distances by plain relaxation of every cell's 8 neighbours, repeated until nothing
+    /// changes (Bellman–Ford on the grid).
+    fn relaxed(grid: &MapGrid, blocked: &[bool], goal: usize) -> Vec<f64> {
+        let [width, height] = grid.dims;
+        let mut distance = vec![f64::INFINITY; blocked.len()];
+        distance[goal] = 0.0;
+        let mut changed = true;
+        while changed {
+            changed = false;
+            for (cx, cy) in (0..height).flat_map(|cy| (0..width).map(move |cx| (cx, cy))) {
+                let j = grid.index([cx, cy]);
+                if blocked[j] {
+                    continue;
+                }
+                for (dx, dy) in [-1isize, 0, 1]
+                    .into_iter()
+                    .flat_map(|dy| [-1isize, 0, 1].map(|dx| (dx, dy)))
+                    .filter(|&step| step != (0, 0))
+                {
+                    let (Some(x), Some(y)) = (cx.checked_add_signed(dx), cy.checked_add_signed(dy))
+                    else {
+                        continue;
+                    };
+                    if x >= width || y >= height {
+                        continue;
+                    }
+                    let step = if dx != 0 && dy != 0 {
+                        grid.cell * std::f64::consts::SQRT_2
+                    } else {
+                        grid.cell
+                    };
+                    let through = distance[grid.index([x, y])] + step;
+                    if through < distance[j] {
+                        distance[j] = through;
+                        changed = true;
+                    }
+                }
+            }
+        }
+        distance
+    }
+
+    #[test]
+    fn grid_distances_are_those_of_plain_relaxation_to_the_bit() {
+        let mut rng = rng_for(7, 0);
+        for (width, height, cell) in [(1, 1, 1.0), (1, 9, 0.3), (17, 1, 0.7), (31, 23, 0.37)] {
+            let grid = MapGrid {
+                origin: [-1.0, 2.0],
+                cell,
+                dims: [width, height],
+            };
+            for _ in 0..5 {
+                let blocked: Vec<bool> = (0..grid.cell_count())
+                    .map(|_| rng.random_bool(0.3))
+                    .collect();
+                let goal = rng.random_range(0..grid.cell_count());
+                let distances = grid_distances(&grid, &blocked, goal);
+                assert_eq!(distances, relaxed(&grid, &blocked, goal));
+                assert_eq!(distances[goal], 0.0);
+            }
+        }
     }
 }
