@@ -10,7 +10,7 @@ use dbtrain::primitive::{
 };
 use dbtrain::problem::Problem;
 use dbtrain::robot::{MAX_NX, robot_by_name, robot_names, so2_distance};
-use dbtrain::search::{RoadmapHeuristic, SearchParams, StateIndex, primitive_index, search};
+use dbtrain::search::{RoadmapHeuristic, SearchParams, StateIndex};
 use dbtrain::seed::rng_for;
 use rand::RngExt;
 
@@ -182,21 +182,13 @@ fn search_solves_every_canonical_problem_within_delta() {
     for (robot, instance) in CANONICAL {
         let problem = Problem::load(&problem_path(robot, instance)).unwrap();
         let library = load_library(&library_path(robot), problem.robot.as_ref()).unwrap();
-        let index = primitive_index(&problem, &library);
         let delta = DELTA;
         let params = SearchParams {
             delta,
             time_limit_s: common::SAFETY_NET_S,
             ..Default::default()
         };
-        let outcome = search(
-            &problem,
-            &library,
-            &index,
-            &RoadmapHeuristic::for_problem(&problem),
-            &params,
-            &mut rng_for(0, 0),
-        );
+        let outcome = common::search_once(&problem, &library, &params);
         let solution = outcome
             .solution
             .unwrap_or_else(|| panic!("{robot}/{instance}: no solution ({:?})", outcome.stats));
@@ -218,7 +210,6 @@ fn an_enclosed_goal_returns_no_solution_within_the_limits() {
     let text = "environment:\n  min: [0, 0]\n  max: [6, 6]\n  obstacles:\n    - {type: box, center: [4, 2.8], size: [2, 0.2]}\n    - {type: box, center: [4, 5.2], size: [2, 0.2]}\n    - {type: box, center: [2.9, 4], size: [0.2, 2.6]}\n    - {type: box, center: [5.1, 4], size: [0.2, 2.6]}\nrobots:\n  - {type: unicycle1_v0, start: [1, 1, 0], goal: [4, 4, 0]}\n";
     let problem = Problem::from_yaml(text, "enclosed.yaml").unwrap();
     let library = load_library(&library_path("unicycle1_v0"), problem.robot.as_ref()).unwrap();
-    let index = primitive_index(&problem, &library);
     for params in [
         SearchParams {
             delta: 0.3,
@@ -232,33 +223,18 @@ fn an_enclosed_goal_returns_no_solution_within_the_limits() {
             ..Default::default()
         },
     ] {
-        let outcome = search(
-            &problem,
-            &library,
-            &index,
-            &RoadmapHeuristic::for_problem(&problem),
-            &params,
-            &mut rng_for(0, 0),
-        );
+        let outcome = common::search_once(&problem, &library, &params);
         assert!(outcome.solution.is_none());
     }
     // With no limit hit, the reachable space is exhausted and the search ends by itself.
     let small = library.prefix(50);
-    let index = primitive_index(&problem, &small);
     let params = SearchParams {
         delta: 0.3,
         time_limit_s: common::SAFETY_NET_S,
         max_expansions: usize::MAX,
         ..Default::default()
     };
-    let outcome = search(
-        &problem,
-        &small,
-        &index,
-        &RoadmapHeuristic::for_problem(&problem),
-        &params,
-        &mut rng_for(0, 0),
-    );
+    let outcome = common::search_once(&problem, &small, &params);
     assert!(outcome.solution.is_none() && outcome.stats.expansions > 10);
 }
 
@@ -410,7 +386,6 @@ fn roadmap_heuristic_never_exceeds_the_time_left_along_reference_solutions() {
 fn a_weighted_heuristic_finds_a_solution_with_fewer_expansions() {
     let problem = Problem::load(&problem_path("unicycle1_v0", "bugtrap_0")).unwrap();
     let library = load_library(&library_path("unicycle1_v0"), problem.robot.as_ref()).unwrap();
-    let index = primitive_index(&problem, &library);
     let run = |w: f64| {
         let params = SearchParams {
             delta: 0.5,
@@ -418,14 +393,7 @@ fn a_weighted_heuristic_finds_a_solution_with_fewer_expansions() {
             time_limit_s: common::SAFETY_NET_S,
             ..Default::default()
         };
-        search(
-            &problem,
-            &library,
-            &index,
-            &RoadmapHeuristic::for_problem(&problem),
-            &params,
-            &mut rng_for(0, 0),
-        )
+        common::search_once(&problem, &library, &params)
     };
     let (exact, weighted) = (run(1.0), run(2.0));
     let (a, b) = (exact.solution.unwrap(), weighted.solution.unwrap());

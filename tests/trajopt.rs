@@ -9,8 +9,7 @@ use dbtrain::check::{CheckOptions, check_trajectory};
 use dbtrain::corpus::{Corpus, CorpusEntry};
 use dbtrain::primitive::load_library;
 use dbtrain::problem::{Problem, Solution};
-use dbtrain::search::{RoadmapHeuristic, SearchParams, primitive_index, search};
-use dbtrain::seed::rng_for;
+use dbtrain::search::SearchParams;
 use dbtrain::trajopt::{TrajoptMethod, TrajoptParams, optimize, shorten};
 
 /// The default parameters of `method` with the wall-time limit as a safety net only: the
@@ -131,21 +130,13 @@ fn search_results_on_canonical_problems_are_repaired() {
     for (robot, instance) in CANONICAL {
         let problem = Problem::load(&problem_path(robot, instance)).unwrap();
         let library = load_library(&library_path(robot), problem.robot.as_ref()).unwrap();
-        let index = primitive_index(&problem, &library);
         let params = SearchParams {
             delta: 0.5,
             ..Default::default()
         };
-        let found = search(
-            &problem,
-            &library,
-            &index,
-            &RoadmapHeuristic::for_problem(&problem),
-            &params,
-            &mut rng_for(0, 0),
-        )
-        .solution
-        .unwrap();
+        let found = common::search_once(&problem, &library, &params)
+            .solution
+            .unwrap();
         for method in TrajoptMethod::ALL {
             let result = optimize(
                 &problem,

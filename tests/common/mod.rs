@@ -135,3 +135,21 @@ pub fn assert_configs_rejected(command: &str, dir: &Path, cases: &[(String, &str
         );
     }
 }
+
+/// One db-A* search of `problem` with `library`, as the planner runs one: the library indexed,
+/// the problem's roadmap heuristic, the primitives shuffled with seed 0.
+pub fn search_once(
+    problem: &dbtrain::problem::Problem,
+    library: &dbtrain::primitive::PrimitiveLibrary,
+    params: &dbtrain::search::SearchParams,
+) -> dbtrain::search::SearchOutcome {
+    use dbtrain::search::{RoadmapHeuristic, primitive_index, search};
+    search(
+        problem,
+        library,
+        &primitive_index(problem, library),
+        &RoadmapHeuristic::for_problem(problem),
+        params,
+        &mut dbtrain::seed::rng_for(0, 0),
+    )
+}
