@@ -102,7 +102,7 @@ const CELLS_ALONG_LONGER_SIDE: f64 = 200.0;
 impl RoadmapHeuristic {
     /// The search's heuristic for `problem`: its grid has `CELLS_ALONG_LONGER_SIDE` cells along
     /// the map's longer side. It depends on the problem alone, so a planner builds it once for
-    /// all its searches (about 2 ms on the random instances, the whole of a short search).
+    /// all its searches (about 1 ms on the bugtrap maps, much of a short search).
     pub fn for_problem(problem: &Problem) -> RoadmapHeuristic {
         let env = problem.environment();
         let longer_side = (env.max[0] - env.min[0]).max(env.max[1] - env.min[1]);
